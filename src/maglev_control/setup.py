@@ -1,0 +1,28 @@
+"""ament_python package maglev_control (pip- and colcon-installable)."""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = "maglev_control"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    description='Offset-free MPC per half magnet with Kalman observer, batched OSQP solves per group.',
+    license="Apache-2.0",
+    packages=find_packages(exclude=["test", "tests"]),
+    package_data={package_name: ["config/*.yaml"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/config", glob(package_name + "/config/*.yaml")),
+    ],
+    python_requires=">=3.10",
+    install_requires=['numpy>=1.26,<3', 'scipy>=1.11,<2', 'osqp>=1.0,<2', 'PyYAML>=6.0,<7'],
+    zip_safe=True,
+    entry_points={
+        "console_scripts": [
+            'controller_node = maglev_control.controller_node:main',
+        ],
+    },
+)
