@@ -1,0 +1,328 @@
+"""Infinite guideway: a ring of identical beams with moving system boundaries.
+
+Paper section II-B, eq. (6)-(7). Beam ``b`` (global index, may be negative)
+spans ``b L <= x < (b+1) L`` (half-open: a force on a pillar belongs to the beam
+it enters). The ring always holds the contiguous beams ``b_lo ... b_lo+n-1``;
+which ring slot holds which beam is arbitrary and only kept in ``beam_ids``.
+When the rearmost force has left beam ``b_lo`` and ``b_lo`` is more than
+``extra_behind`` beams behind that force's beam, the slot is reset (plane, at
+rest: q = q' = 0) and re-used as beam ``b_lo + n`` ahead. The state size never
+depends on the distance travelled.
+
+Each beam's modal coordinates obey q'' + 2 zeta omega q' + omega^2 q = Phi^T p(t).
+``step`` integrates them exactly for a modal load that varies linearly over the
+step (first-order hold between the force positions at step start and end),
+with discretisation matrices cached per step size.
+"""
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+
+import numpy as np
+from scipy.linalg import expm
+
+from .beam import Beam
+
+#: discretisations kept per Guideway (one per distinct step size); bounded so memory stays constant
+_MAX_CACHED_STEPS = 8
+
+
+def n_required(train_length_m: float, span_m: float) -> int:
+    """Beams in the ring for a train, eq. (6)-(7): ceil(l_vehicle / l_beam) + 1 + 2.
+
+    Parameters
+    ----------
+    train_length_m : float
+        Distance from the first to the last force (or vehicle length) [m], >= 0.
+    span_m : float
+        Beam length [m], > 0.
+    """
+    if not (math.isfinite(train_length_m) and train_length_m >= 0.0):
+        raise ValueError(f"train_length_m: {train_length_m!r} out of range; allowed [0, inf)")
+    if not (math.isfinite(span_m) and span_m > 0.0):
+        raise ValueError(f"span_m: {span_m!r} out of range; allowed (0, inf)")
+    return int(math.ceil(train_length_m / span_m)) + 1 + 2
+
+
+def foh_discretisation(omega: np.ndarray, zeta: float, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Exact discretisation of damped modal oscillators under a first-order-hold load.
+
+    For q'' + 2 zeta omega q' + omega^2 q = f(t), f linear from f0 to f1 over
+    [0, h], the state s = [q, q'] advances exactly as
+
+        s(h) = Ad s(0) + B0 f0 + B1 f1.
+
+    Parameters
+    ----------
+    omega : ndarray, shape (n,)
+        Natural circular frequencies [rad/s].
+    zeta : float
+        Damping ratio [-].
+    h : float
+        Step [s].
+
+    Returns
+    -------
+    Ad : ndarray, shape (n, 2, 2)
+    B0, B1 : ndarray, shape (n, 2)
+        Per mode [s^2, s^2 / s] input maps (for unit modal mass).
+    """
+    n = omega.size
+    Ad = np.empty((n, 2, 2))
+    B0 = np.empty((n, 2))
+    B1 = np.empty((n, 2))
+    for k, w in enumerate(omega):  # once per (mode, h), then cached
+        # augmented exponential: x' = A x + B u, u' = v / h, v' = 0 gives [Ad, Gamma_a, Gamma_b]
+        Mx = np.zeros((4, 4))
+        Mx[0:2, 0:2] = np.array([[0.0, 1.0], [-w * w, -2.0 * zeta * w]]) * h
+        Mx[1, 2] = h
+        Mx[2, 3] = 1.0
+        E = expm(Mx)
+        Ad[k] = E[0:2, 0:2]
+        ga, gb = E[0:2, 2], E[0:2, 3]
+        B0[k] = ga - gb
+        B1[k] = gb
+    return Ad, B0, B1
+
+
+class Guideway:
+    """Ring of ``n_beams`` identical beams realising an infinite pillared guideway.
+
+    Parameters
+    ----------
+    beam : Beam
+        The span model shared by all beams.
+    n_beams : int
+        Ring size (>= 1); see :meth:`for_train` for eq. (6)-(7).
+    first_beam : int
+        Global index of the rearmost beam held initially.
+    extra_behind : int
+        Beams kept behind the beam of the rearmost force before recycling.
+
+    Attributes
+    ----------
+    beam_ids : ndarray of int, shape (n_beams,)
+        Global beam index held by each ring slot.
+    q, qd : ndarray, shape (n_beams, n_modes)
+        Modal coordinates and their rates of every slot.
+    """
+
+    def __init__(self, beam: Beam, n_beams: int, first_beam: int = 0, extra_behind: int = 0):
+        if isinstance(n_beams, bool) or int(n_beams) != n_beams or n_beams < 1:
+            raise ValueError(f"n_beams: {n_beams!r} out of range; allowed integer >= 1")
+        if isinstance(extra_behind, bool) or int(extra_behind) != extra_behind or extra_behind < 0:
+            raise ValueError(f"extra_behind: {extra_behind!r} out of range; allowed integer >= 0")
+        self.beam = beam
+        self.n_beams = int(n_beams)
+        self.n_modes = beam.n_modes
+        self.extra_behind = int(extra_behind)
+        self.L = beam.L
+        self._b_lo = int(first_beam)
+        self.beam_ids = self._b_lo + np.arange(self.n_beams, dtype=np.int64)
+        # slot holding beam b_lo + k, for vectorised look-up
+        self._slot_by_offset = np.arange(self.n_beams, dtype=np.intp)
+        self.q = np.zeros((self.n_beams, self.n_modes))
+        self.qd = np.zeros((self.n_beams, self.n_modes))
+        self._psi_mid = beam.modal_shapes(np.array([0.5 * beam.L]))[0][0]
+        self._slots = np.arange(self.n_beams, dtype=np.intp)
+        self._disc: OrderedDict[float, tuple[np.ndarray, ...]] = OrderedDict()
+
+    @classmethod
+    def for_train(cls, beam: Beam, train_length_m: float, extra_behind: int = 0, first_beam: int = 0) -> "Guideway":
+        """Ring sized by eq. (6)-(7) for a train of the given length, plus ``extra_behind`` beams."""
+        return cls(beam, n_required(train_length_m, beam.L) + int(extra_behind), first_beam=first_beam, extra_behind=extra_behind)
+
+    # -------------------------------------------------------------- bookkeeping
+    @property
+    def n_states(self) -> int:
+        """Number of first-order states (2 n_beams n_modes)."""
+        return self.q.size + self.qd.size
+
+    @property
+    def beam_range(self) -> tuple[int, int]:
+        """(first, last) global beam index held by the ring."""
+        return self._b_lo, self._b_lo + self.n_beams - 1
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held by the ring's state and bookkeeping arrays."""
+        return self.q.nbytes + self.qd.nbytes + self.beam_ids.nbytes + self._slot_by_offset.nbytes
+
+    def slot_of(self, beam_id: int) -> int | None:
+        """Ring slot holding global beam ``beam_id``, or None if not in the ring."""
+        off = int(beam_id) - self._b_lo
+        return int(self._slot_by_offset[off]) if 0 <= off < self.n_beams else None
+
+    def _locate(self, x: np.ndarray, name: str, allow_ahead: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Slot, local position and 'in ring' mask of global positions ``x`` [m]."""
+        x = np.atleast_1d(np.asarray(x, dtype=float))
+        if not np.all(np.isfinite(x)):
+            raise ValueError(f"{name}: positions must be finite")
+        b = np.floor(x / self.L).astype(np.int64)
+        off = b - self._b_lo
+        if x.size and off.min() < 0:
+            raise ValueError(
+                f"{name}: position {x[off.argmin()]:g} m lies on beam {b.min()} behind the ring "
+                f"(beams {self.beam_range[0]}..{self.beam_range[1]}); its state has been recycled"
+            )
+        inside = off < self.n_beams
+        if not allow_ahead and not np.all(inside):
+            raise ValueError(
+                f"{name}: position {x[~inside].max():g} m lies ahead of the ring "
+                f"(beams {self.beam_range[0]}..{self.beam_range[1]}); call update_boundaries or enlarge the ring"
+            )
+        slot = self._slot_by_offset[np.where(inside, off, 0)]
+        xl = np.clip(x - b * self.L, 0.0, self.L)
+        return slot, xl, inside
+
+    # ------------------------------------------------------------- observation
+    def rail(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Guideway deflection, slope and rate at global positions, eq. (2)-(3).
+
+        Parameters
+        ----------
+        x : array_like, shape (m,)
+            Global positions [m].
+
+        Returns
+        -------
+        w, w_x, w_t : ndarray, shape (m,)
+            Deflection [m, down], slope dw/dx [-] and rate dw/dt at fixed x [m/s].
+            Beams ahead of the ring are plane and at rest (zeros).
+
+        Raises
+        ------
+        ValueError
+            For positions on beams behind the ring (their state is gone).
+        """
+        slot, xl, inside = self._locate(x, "x", allow_ahead=True)
+        psi, psi_x = self.beam._shapes_fast(*self.beam.local_coords_unchecked(xl))
+        q = self.q[slot] * inside[:, None]
+        qd = self.qd[slot] * inside[:, None]
+        return (psi * q).sum(axis=1), (psi_x * q).sum(axis=1), (psi * qd).sum(axis=1)
+
+    def midspan_deflection(self, beam_id: int) -> float | None:
+        """Mid-span deflection of global beam ``beam_id`` [m, down].
+
+        0.0 for beams ahead of the ring (plane, at rest); None for beams behind it
+        (recycled, no longer known).
+        """
+        off = int(beam_id) - self._b_lo
+        if off < 0:
+            return None
+        if off >= self.n_beams:
+            return 0.0
+        return float(self._psi_mid @ self.q[self._slot_by_offset[off]])
+
+    def nodal_coordinates(self) -> np.ndarray:
+        """Nodal [w, phi] of every node of every ring slot, shape (n_beams, n_nodes, 2) [m, rad]."""
+        return np.einsum("njk,bk->bnj", self.beam.mode_nodes, self.q)
+
+    def nodal_loads(self, x: np.ndarray, F: np.ndarray) -> np.ndarray:
+        """Equivalent nodal forces/torques per ring slot, eq. (4)-(5).
+
+        Parameters
+        ----------
+        x, F : array_like, shape (m,)
+            Global force positions [m] (inside the ring) and forces [N, down].
+
+        Returns
+        -------
+        ndarray, shape (n_beams, n_nodes, 2)
+            [F_z, M_y] [N, N m] at every node of every slot.
+        """
+        slot, xl, _ = self._locate(x, "x", allow_ahead=False)
+        i, p = self.beam.element_loads(xl, F)
+        out = np.zeros((self.n_beams, self.beam.n_nodes, 2))
+        np.add.at(out, (slot, i), p[:, 0:2])
+        np.add.at(out, (slot, i + 1), p[:, 2:4])
+        return out
+
+    def modal_loads(self, x: np.ndarray, F: np.ndarray) -> np.ndarray:
+        """Modal forces Phi^T p per ring slot, shape (n_beams, n_modes) [N]."""
+        slot, xl, _ = self._locate(x, "x", allow_ahead=False)
+        F = np.broadcast_to(np.asarray(F, dtype=float), xl.shape)
+        psi, _ = self.beam._shapes_fast(*self.beam.local_coords_unchecked(xl), slope=False)
+        onehot = (slot[None, :] == self._slots[:, None]).astype(float)  # (n_beams, m)
+        return onehot @ (psi * F[:, None])
+
+    # -------------------------------------------------------------- dynamics
+    def discretisation(self, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Cached :func:`foh_discretisation` for step ``h`` [s]."""
+        key = float(h)
+        d = self._disc.get(key)
+        if d is None:
+            d = foh_discretisation(self.beam.omega, self.beam.damping_ratio, key)
+            self._disc[key] = d
+            if len(self._disc) > _MAX_CACHED_STEPS:
+                self._disc.popitem(last=False)
+        return d
+
+    def step(self, h: float, x0: np.ndarray, x1: np.ndarray, F: np.ndarray) -> None:
+        """Advance every ring beam by ``h`` seconds under moving point forces.
+
+        Parameters
+        ----------
+        h : float
+            Step [s], > 0.
+        x0, x1 : array_like, shape (m,)
+            Global force positions at step start and end [m]; both inside the ring.
+        F : array_like, shape (m,) or scalar
+            Force magnitudes held over the step [N, downward on the beam].
+
+        Notes
+        -----
+        The modal load of every beam is taken linear in time between its values
+        for the positions x0 and x1 (first-order hold); the oscillators are then
+        advanced exactly. A force crossing a pillar in the step contributes
+        to the beam behind at step start and to the beam ahead at step end, where
+        its shape functions vanish.
+        """
+        if not (math.isfinite(h) and h > 0.0):
+            raise ValueError(f"h: {h!r} out of range; allowed (0, inf) s")
+        x0 = np.atleast_1d(np.asarray(x0, dtype=float))
+        x1 = np.atleast_1d(np.asarray(x1, dtype=float))
+        F = np.broadcast_to(np.asarray(F, dtype=float), x0.shape)
+        if x1.shape != x0.shape:
+            raise ValueError(f"x1: shape {x1.shape} differs from x0 shape {x0.shape}")
+        if not np.all(np.isfinite(F)):
+            raise ValueError("F: forces must be finite")
+        Ad, B0, B1 = self.discretisation(h)
+        f0 = self.modal_loads(x0, F)
+        f1 = self.modal_loads(x1, F)
+        q, qd = self.q, self.qd
+        q_new = Ad[:, 0, 0] * q + Ad[:, 0, 1] * qd + B0[:, 0] * f0 + B1[:, 0] * f1
+        qd_new = Ad[:, 1, 0] * q + Ad[:, 1, 1] * qd + B0[:, 1] * f0 + B1[:, 1] * f1
+        self.q[...] = q_new
+        self.qd[...] = qd_new
+
+    def update_boundaries(self, x_rear: float) -> list[tuple[int, int]]:
+        """Recycle beams the rearmost force has left, eq. (6)-(7) / Fig. 4.
+
+        Parameters
+        ----------
+        x_rear : float
+            Global position of the rearmost force [m].
+
+        Returns
+        -------
+        list of (old_id, new_id)
+            Beams reset to plane and at rest and re-used ahead, in order.
+        """
+        if not math.isfinite(x_rear):
+            raise ValueError(f"x_rear: {x_rear!r} must be finite")
+        target = int(math.floor(x_rear / self.L)) - self.extra_behind
+        if target <= self._b_lo:
+            return []
+        n = self.n_beams
+        old_hi = self._b_lo + n  # first id not held
+        old_ids = np.arange(self._b_lo, min(target, old_hi), dtype=np.int64)
+        new_ids = np.arange(max(old_hi, target), target + n, dtype=np.int64)
+        slots = self._slot_by_offset[old_ids - self._b_lo]
+        self.beam_ids[slots] = new_ids
+        self.q[slots] = 0.0
+        self.qd[slots] = 0.0
+        self._b_lo = target
+        self._slot_by_offset[self.beam_ids - target] = self._slots
+        return [(int(a), int(b)) for a, b in zip(old_ids, new_ids)]

@@ -1,0 +1,75 @@
+"""The guideway as a co-simulation subsystem (paper Fig. 6, the beam blocks).
+
+Step protocol for step k (see docs/cosim.md):
+
+1. ``output(k)`` -> :class:`GuidewayState` at t_k (nodal coordinates and velocities, signal 1);
+2. ``advance(k, forces)`` consumes the magnet forces stamped k (signal 9) with their
+   x-positions at t_k (signal 2), holds each force's magnitude over the step while it
+   moves at the train speed, and advances the modal states to t_{k+1}; then recycles
+   beams the rearmost force has left (moving system boundaries, eq. 6-7).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from maglev_guideway.state import GuidewayState
+
+
+@dataclass
+class GuidewayForces:
+    """Magnet forces acting on the guideway during step k."""
+
+    k: int
+    x_fap_m: np.ndarray  # (n,) FAP x-positions at t_k [m]
+    speed_m_s: float  # all forces move at the train speed during the step
+    force_n: np.ndarray  # (n,) >= 0, downward on the beam [N]
+
+
+class GuidewaySubsystem:
+    """Wraps a :class:`maglev_guideway.guideway.Guideway` (or a rigid track) in the step protocol."""
+
+    def __init__(self, guideway, h_s: float, rigid: bool = False) -> None:
+        self.gw = guideway
+        self.h = float(h_s)
+        self.rigid = bool(rigid)
+        self.k = 0
+        self.midspan_max_m = 0.0
+        self.recycled = 0
+
+    @property
+    def span_m(self) -> float:
+        return float(self.gw.beam.params.span_m)
+
+    def output(self, k: int) -> GuidewayState:
+        if k != self.k:
+            raise RuntimeError(f"guideway: output for step {k} requested at step {self.k}")
+        gw = self.gw
+        nodal = gw.nodal_state() if not self.rigid else np.zeros((len(gw.beam_ids), gw.beam.params.n_elements + 1, 4))
+        return GuidewayState(
+            beam_ids=np.array(gw.beam_ids, dtype=np.int64),
+            span_m=self.span_m,
+            n_elements=int(gw.beam.params.n_elements),
+            nodal=nodal,
+            rigid=self.rigid,
+        )
+
+    def midspan(self) -> tuple[np.ndarray, np.ndarray]:
+        """(beam_ids, mid-span deflection [m]) of every ring beam at the current step."""
+        ids = np.array(self.gw.beam_ids, dtype=np.int64)
+        if self.rigid:
+            return ids, np.zeros(len(ids))
+        return ids, np.array([self.gw.midspan_deflection(int(b)) for b in ids])
+
+    def advance(self, k: int, forces: GuidewayForces) -> None:
+        if k != self.k or forces.k != k:
+            raise RuntimeError(f"guideway: advance for step {k} with forces stamped {forces.k} at step {self.k}")
+        x0 = np.asarray(forces.x_fap_m, dtype=float)
+        x1 = x0 + forces.speed_m_s * self.h
+        if not self.rigid:
+            self.gw.step(self.h, x0, x1, np.asarray(forces.force_n, dtype=float))
+            self.recycled += len(self.gw.update_boundaries(float(np.min(x1))))
+            _, mid = self.midspan()
+            self.midspan_max_m = max(self.midspan_max_m, float(np.max(np.abs(mid))))
+        self.k += 1

@@ -1,0 +1,1 @@
+"""Co-simulation: the step protocol's scheduler and the tightly coupled reference."""

@@ -1,0 +1,161 @@
+"""Recorder: subscribes over a Bus (raw CDR) and writes every message to MCAP.
+
+Log time is the message's sim time, read straight from the CDR bytes: for a
+message whose first field is ``std_msgs/Header`` or ``builtin_interfaces/Time``
+(JointState, DiagnosticArray, Clock, ...), ``sec``/``nanosec`` are the 8 bytes
+after the 4-byte encapsulation header.  Messages without a stamp (e.g.
+MarkerArray) get the latest sim time the recorder has seen on any topic.
+"""
+from __future__ import annotations
+
+import struct
+from functools import lru_cache
+from typing import Any, Iterable
+
+from maglev_sim.bus.base import Bus, QoS
+from maglev_sim.msgs import TYPESTORE
+from maglev_sim.recording.mcap_writer import McapRunWriter, default_qos
+
+_STAMP_TYPES = ("std_msgs/msg/Header", "builtin_interfaces/msg/Time")
+_LE = struct.Struct("<iI")
+_BE = struct.Struct(">iI")
+
+
+@lru_cache(maxsize=None)
+def is_stamped_first(msg_type: str) -> bool:
+    """True when the type's first field is a Header or a Time (so the stamp leads the CDR)."""
+    fields = TYPESTORE.fielddefs[msg_type][1]
+    if not fields:
+        return False
+    _name, (kind, ref) = fields[0]
+    # rosbags: kind 2 = NAME (a nested message type); ref is its type name
+    return int(kind) == 2 and ref in _STAMP_TYPES
+
+
+def stamp_ns_from_cdr(cdr: bytes) -> int:
+    """Sim time [ns] of a stamped-first CDR message (encapsulation header included)."""
+    sec, nsec = (_LE if cdr[1] & 1 else _BE).unpack_from(cdr, 4)
+    return sec * 1_000_000_000 + nsec
+
+
+class Recorder:
+    """Record topics from a Bus into a :class:`McapRunWriter`.
+
+    Parameters
+    ----------
+    bus
+        Any backend.  With ``topics=None`` on an in-process bus the recorder
+        uses the bus's ``taps`` (sees every publication); on other backends
+        it asks the bus for its graph (``topic_names_and_types()``) if the
+        backend provides it, via :meth:`discover`.
+    writer
+        Open writer; the recorder does not own it (close it yourself, or use
+        :meth:`close` which closes both).
+    topics
+        ``[(topic, msg_type), ...]`` to subscribe to; ``None`` for everything.
+    qos
+        Offered QoS per topic as stored in the file (default: best effort for
+        ``/clock``, lock-step reliable otherwise).  Also used for our
+        subscriptions.
+    node_name
+        Name of the recorder's node on the bus.
+    """
+
+    def __init__(
+        self,
+        bus: Bus,
+        writer: McapRunWriter,
+        topics: Iterable[tuple[str, str]] | None = None,
+        qos: dict[str, QoS] | None = None,
+        node_name: str = "maglev_recorder",
+    ) -> None:
+        self.bus = bus
+        self.writer = writer
+        self._qos = dict(qos or {})
+        self._node = bus.create_node(node_name)
+        self._subs: dict[str, Any] = {}
+        self._tap = None
+        self.last_t_ns = 0
+        self.count = 0
+        if topics is None:
+            if hasattr(bus, "taps"):
+                self._tap = self._on_tap
+                bus.taps.append(self._tap)
+            else:
+                self.discover()
+        else:
+            for topic, msg_type in topics:
+                self.subscribe(topic, msg_type)
+
+    def qos_for(self, topic: str, msg_type: str) -> QoS:
+        return self._qos.get(topic) or default_qos(topic, msg_type)
+
+    def subscribe(self, topic: str, msg_type: str) -> None:
+        """Add one topic (idempotent)."""
+        if topic in self._subs:
+            return
+        qos = self.qos_for(topic, msg_type)
+        self.writer.add_topic(topic, msg_type, qos)
+        self._subs[topic] = self._node.create_subscription(
+            topic, msg_type, lambda data, _t=topic, _m=msg_type: self.record_cdr(_t, _m, data), qos=qos, raw=True
+        )
+
+    def discover(self) -> int:
+        """Subscribe to every topic the bus's graph reports (backends that have one); returns how many were added."""
+        graph = getattr(self.bus, "topic_names_and_types", None)
+        if graph is None:
+            return 0
+        n = 0
+        for topic, types in graph():
+            types = [types] if isinstance(types, str) else list(types)
+            if topic not in self._subs and len(types) == 1 and types[0] in TYPESTORE.types:
+                self.subscribe(topic, types[0])
+                n += 1
+        return n
+
+    def _on_tap(self, topic: str, msg_type: str, data: bytes) -> None:
+        self.record_cdr(topic, msg_type, data)
+
+    def record_cdr(self, topic: str, msg_type: str, data: bytes) -> None:
+        """Write a message, its log time taken from its stamp (or the latest sim time if unstamped)."""
+        if is_stamped_first(msg_type):
+            t = stamp_ns_from_cdr(data)
+            if t > self.last_t_ns:
+                self.last_t_ns = t
+        else:
+            t = self.last_t_ns
+        if topic not in self._subs and topic not in self.writer._topics:
+            self.writer.add_topic(topic, msg_type, self.qos_for(topic, msg_type))
+        self.writer.write(topic, msg_type, bytes(data), t)
+        self.count += 1
+
+    def record(self, topic: str, msg_type: str, cdr: bytes, t_ns: int) -> None:
+        """Direct in-process path: write ``cdr`` at sim time ``t_ns`` without the bus."""
+        if t_ns > self.last_t_ns:
+            self.last_t_ns = t_ns
+        if topic not in self.writer._topics:
+            self.writer.add_topic(topic, msg_type, self.qos_for(topic, msg_type))
+        self.writer.write(topic, msg_type, cdr, t_ns)
+        self.count += 1
+
+    def stop(self) -> None:
+        """Stop receiving (the writer stays open)."""
+        if self._tap is not None:
+            try:
+                self.bus.taps.remove(self._tap)
+            except ValueError:
+                pass
+            self._tap = None
+        self._node.destroy()
+        self._subs.clear()
+
+    def close(self) -> None:
+        """Stop and close the writer."""
+        self.stop()
+        self.writer.close()
+
+    def __enter__(self) -> "Recorder":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

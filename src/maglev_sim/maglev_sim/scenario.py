@@ -1,0 +1,169 @@
+"""Scenario of a run: what is simulated, for how long, and how it is executed.
+
+A scenario is a pure configuration: a run is a function of it (plus the node
+parameter files it names).  It is read from a YAML file (``--config``) and/or
+CLI options, validated before anything starts; an invalid field raises
+``ValueError`` naming the file, the field, the value and the allowed range.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+GUIDEWAY_KINDS = ("elastic", "rigid")
+MODES = ("single", "processes")
+
+
+@dataclass(frozen=True)
+class SectionLoadStep:
+    """Extra constant load on one vehicle section, applied as a step (offset-free test).
+
+    ``fraction`` is relative to the section's weight; the extra force acts on the
+    section's car body (downward).
+    """
+
+    section: int
+    fraction: float
+    t_s: float
+
+
+@dataclass(frozen=True)
+class Scenario:
+    speed_kmh: float = 600.0
+    duration_s: float = 3.0
+    E_factor: float = 1.0
+    guideway: str = "elastic"
+    groups: str = "per-section"
+    mode: str = "processes"
+    #: macro (co-simulation) step = controller sample time; None: the controller's Ts
+    step_s: float | None = None
+    vehicle_file: str | None = None
+    payload_factor: float | None = None
+    n_modes: int | None = None
+    damping_ratio: float | None = None
+    extra_beams_behind: int = 0
+    #: every magnet starts this far from the nominal gap (positive: larger gap)
+    initial_gap_offset_m: float = 0.0
+    #: front of the train at t = 0 (0: the foremost force enters beam 0)
+    x_front_start_m: float = 0.0
+    section_loads: tuple[SectionLoadStep, ...] = ()
+    #: safe gap window; leaving it marks the run unstable
+    gap_safe_min_m: float = 0.003
+    gap_safe_max_m: float = 0.020
+    #: stop the run at the first unsafe step (else run to the end and report)
+    stop_on_unsafe: bool = True
+    #: vehicle integrator sub-steps per macro step
+    vehicle_substeps: int | None = None
+    source: str = "<defaults>"
+
+    # ------------------------------------------------------------------ build
+    @classmethod
+    def from_sources(cls, config: str | Path | None = None, **overrides: Any) -> "Scenario":
+        data: dict[str, Any] = {}
+        source = "<defaults>"
+        if config is not None:
+            source = str(config)
+            try:
+                raw = yaml.safe_load(Path(config).read_text())
+            except FileNotFoundError:
+                raise ValueError(f"{config}: scenario file not found") from None
+            except yaml.YAMLError as exc:
+                raise ValueError(f"{config}: not valid YAML ({exc})") from None
+            if raw is None:
+                raw = {}
+            if not isinstance(raw, dict):
+                raise ValueError(f"{config}: top level must be a mapping of scenario fields")
+            data.update(raw.get("scenario", raw))
+        for key, value in overrides.items():
+            if value is not None:
+                data[key] = value
+        return cls.from_dict(data, source=source)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], source: str = "<dict>") -> "Scenario":
+        names = {f.name for f in dataclasses.fields(cls)} - {"source"}
+        unknown = sorted(set(data) - names)
+        if unknown:
+            raise ValueError(f"{source}: unknown scenario field(s) {unknown}; allowed: {sorted(names)}")
+        kwargs = dict(data)
+        if "section_loads" in kwargs:
+            loads = kwargs["section_loads"] or ()
+            if not isinstance(loads, (list, tuple)):
+                raise ValueError(f"{source}: section_loads must be a list of {{section, fraction, t_s}}")
+            parsed = []
+            for i, item in enumerate(loads):
+                if isinstance(item, SectionLoadStep):
+                    parsed.append(item)
+                    continue
+                if not isinstance(item, dict) or set(item) - {"section", "fraction", "t_s"}:
+                    raise ValueError(f"{source}: section_loads[{i}] must have keys section, fraction, t_s; got {item!r}")
+                parsed.append(SectionLoadStep(int(item["section"]), float(item["fraction"]), float(item.get("t_s", 0.0))))
+            kwargs["section_loads"] = tuple(parsed)
+        sc = cls(**kwargs, source=source)
+        sc.validate()
+        return sc
+
+    # --------------------------------------------------------------- validate
+    def validate(self) -> None:
+        src = self.source
+
+        def num(name: str, lo: float, hi: float, *, lo_open=False, integer=False, optional=False) -> None:
+            v = getattr(self, name)
+            if v is None and optional:
+                return
+            ok_type = isinstance(v, int) if integer else isinstance(v, (int, float))
+            if isinstance(v, bool) or not ok_type:
+                kind = "an integer" if integer else "a number"
+                raise ValueError(f"{src}: field '{name}' must be {kind}, got {v!r}")
+            if not math.isfinite(v) or v < lo or v > hi or (lo_open and v == lo):
+                lb = "(" if lo_open else "["
+                raise ValueError(f"{src}: field '{name}' = {v!r} is out of range {lb}{lo}, {hi}]")
+
+        num("speed_kmh", 0.0, 1000.0, lo_open=True)
+        num("duration_s", 0.0, 3600.0, lo_open=True)
+        num("E_factor", 0.0, 10.0, lo_open=True)
+        num("step_s", 0.0, 0.01, lo_open=True, optional=True)
+        num("payload_factor", 0.0, 1.0, optional=True)
+        num("n_modes", 1, 24, integer=True, optional=True)
+        num("damping_ratio", 0.0, 0.5, optional=True)
+        num("extra_beams_behind", 0, 50, integer=True)
+        num("initial_gap_offset_m", -0.006, 0.008)
+        num("x_front_start_m", -1e6, 1e6)
+        num("gap_safe_min_m", 0.0, 0.01)
+        num("gap_safe_max_m", 0.01, 0.05, lo_open=True)
+        num("vehicle_substeps", 1, 100, integer=True, optional=True)
+        if self.guideway not in GUIDEWAY_KINDS:
+            raise ValueError(f"{src}: field 'guideway' = {self.guideway!r}; allowed: {list(GUIDEWAY_KINDS)}")
+        if self.mode not in MODES:
+            raise ValueError(f"{src}: field 'mode' = {self.mode!r}; allowed: {list(MODES)}")
+        if not isinstance(self.groups, (str, int)) or isinstance(self.groups, bool):
+            raise ValueError(f"{src}: field 'groups' = {self.groups!r}; allowed: per-section, per-magnet, all, or a group size")
+        for i, ld in enumerate(self.section_loads):
+            if not (math.isfinite(ld.fraction) and -1.0 < ld.fraction <= 1.0):
+                raise ValueError(f"{src}: section_loads[{i}].fraction = {ld.fraction} is out of range (-1, 1]")
+            if not (math.isfinite(ld.t_s) and ld.t_s >= 0):
+                raise ValueError(f"{src}: section_loads[{i}].t_s = {ld.t_s} must be >= 0")
+
+    # ------------------------------------------------------------------ misc
+    @property
+    def speed_m_s(self) -> float:
+        return self.speed_kmh / 3.6
+
+    def to_dict(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        d["section_loads"] = [dataclasses.asdict(s) for s in self.section_loads]
+        return d
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), sort_keys=True)
+
+    def replace(self, **changes: Any) -> "Scenario":
+        sc = dataclasses.replace(self, **changes)
+        sc.validate()
+        return sc

@@ -1,0 +1,171 @@
+"""Vehicle mechanics + magnets as a co-simulation subsystem (paper Fig. 6, yellow + green).
+
+Step protocol for step k (see docs/cosim.md):
+
+1. ``output(k, rail)`` consumes the guideway state stamped k, interpolates the rail at the
+   FAPs and GMUs, and returns :class:`VehicleOutputs` at t_k: FAP positions (signal 2),
+   magnet positions/velocities at FAPs and GMUs (3), accelerations at GMUs (4), air gaps
+   at FAPs (5) and GMUs (6), currents (8), magnet forces (9), front position (11);
+2. ``advance(k, voltages)`` consumes the voltages stamped k (7), holds them over the step
+   (the chopper's zero-order hold), extrapolates the rail linearly from its state at t_k,
+   and integrates mechanics and magnet ODEs to t_{k+1} with fixed-step RK4.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+G = 9.81
+
+
+@dataclass
+class VehicleOutputs:
+    k: int
+    t_s: float
+    x_front_m: float
+    speed_m_s: float
+    x_fap_m: np.ndarray
+    x_gmu_m: np.ndarray
+    z_fap_m: np.ndarray
+    zd_fap_m_s: np.ndarray
+    z_gmu_m: np.ndarray
+    zdd_gmu_m_s2: np.ndarray
+    gap_fap_m: np.ndarray
+    gap_rate_fap_m_s: np.ndarray
+    gap_gmu_m: np.ndarray
+    current_a: np.ndarray
+    force_n: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    flux: np.ndarray
+    carbody_acc_m_s2: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+
+class VehicleSubsystem:
+    """Integrates ``M q̈ + D q̇ + K q = C_fapᵀ (F0 − F) + f_ext`` with the magnet ODEs.
+
+    Parameters
+    ----------
+    mech : VehicleMechanics
+    magnets : MagnetModel (one state per half magnet)
+    speed_m_s : constant train speed [m/s]
+    h_s : macro step [s]; ``substeps`` RK4 steps per macro step
+    x_front0_m : x of the train's front end at t = 0
+    initial_gap_offset_m : every body starts this much lower (rigid translation), flux at its
+        nominal equilibrium value
+    section_loads : iterable of (section, fraction, t_s): extra downward car-body force of
+        ``fraction`` × section weight from t_s on
+    """
+
+    def __init__(self, mech, magnets, speed_m_s: float, h_s: float, substeps: int = 1,
+                 x_front0_m: float = 0.0, initial_gap_offset_m: float = 0.0, section_loads=()) -> None:
+        self.mech, self.mag = mech, magnets
+        self.v = float(speed_m_s)
+        self.h = float(h_s)
+        self.substeps = int(substeps)
+        self.x_front0 = float(x_front0_m)
+        self.s_des = float(mech.s_des_m)
+        n = mech.n_dof
+        self.q = np.zeros(n)
+        self.qd = np.zeros(n)
+        heave = np.array([name.endswith(".z") or name.endswith("_z") for name in mech.dof_names])
+        self.q[heave] = initial_gap_offset_m
+        eq = magnets.equilibrium(np.full(mech.n_hm, self.s_des), mech.F0)
+        self.phi = np.array(eq["state"], dtype=float)
+        self.u_prev = np.array(eq["voltage_v"], dtype=float)
+        self.u_eq = self.u_prev.copy()
+        self.k = 0
+        self._CfT = np.ascontiguousarray(mech.C_fap.T)
+        self._loads = self._section_load_vectors(section_loads)
+        self._rail_k = None  # (w_fap, wdot_fap) at t_k, from the last output()
+
+    # ------------------------------------------------------------------ helpers
+    def _section_load_vectors(self, section_loads):
+        out = []
+        mech = self.mech
+        for sec, frac, t_s in section_loads:
+            f = np.zeros(mech.n_dof)
+            idx = mech.carbody_heave_dof(int(sec))
+            f[idx] = frac * mech.section_mass_kg(int(sec)) * G
+            out.append((float(t_s), f))
+        return out
+
+    def _f_ext(self, t: float) -> np.ndarray | None:
+        f = None
+        for t0, vec in self._loads:
+            if t >= t0 - 1e-12:
+                f = vec if f is None else f + vec
+        return f
+
+    def x_front(self, k: int) -> float:
+        return self.x_front0 + self.v * k * self.h
+
+    def derivatives(self, t, q, qd, phi, u, w_fap, wdot_fap):
+        """Right-hand side of the vehicle + magnet ODEs for a given rail at the FAPs.
+
+        Returns (q̇, q̈, Φ̇, F, s, ṡ), each an array.
+        """
+        mech = self.mech
+        s = self.s_des + mech.C_fap @ q - w_fap
+        sd = mech.C_fap @ qd - wdot_fap
+        F = self.mag.force(phi, s)
+        qdd = mech.accelerations(q, qd, F)
+        fe = self._f_ext(t)
+        if fe is not None:
+            qdd = qdd + mech.solve_mass(fe)
+        phid = self.mag.rhs(phi, u, s, sd)
+        return qd, qdd, phid, F, s, sd
+
+    # ------------------------------------------------------------------ protocol
+    def output(self, k: int, rail) -> VehicleOutputs:
+        if k != self.k:
+            raise RuntimeError(f"vehicle: output for step {k} requested at step {self.k}")
+        mech = self.mech
+        t = k * self.h
+        xf = self.x_front(k)
+        x_fap = xf + mech.fap_x_m
+        x_gmu = xf + mech.gmu_x_m
+        w_f, wx_f, wt_f = rail.rail_at(x_fap)
+        w_g, _, _ = rail.rail_at(x_gmu)
+        wdot_f = wt_f + self.v * wx_f
+        self._rail_k = (w_f, wdot_f)
+        _, qdd, phid, F, s, sd = self.derivatives(t, self.q, self.qd, self.phi, self.u_prev, w_f, wdot_f)
+        z_fap = self.s_des + mech.C_fap @ self.q
+        z_gmu = self.s_des + mech.C_gmu @ self.q
+        current = self.mag.current(self.phi, s, s_dot=sd, u=self.u_prev)
+        return VehicleOutputs(
+            k=k, t_s=t, x_front_m=xf, speed_m_s=self.v, x_fap_m=x_fap, x_gmu_m=x_gmu,
+            z_fap_m=z_fap, zd_fap_m_s=mech.C_fap @ self.qd, z_gmu_m=z_gmu,
+            zdd_gmu_m_s2=mech.C_gmu @ qdd, gap_fap_m=s, gap_rate_fap_m_s=sd,
+            gap_gmu_m=z_gmu - w_g, current_a=current, force_n=F,
+            q=self.q.copy(), qd=self.qd.copy(), flux=self.phi.copy(),
+            carbody_acc_m_s2=qdd[mech.carbody_heave_dofs()],
+        )
+
+    def advance(self, k: int, voltages: np.ndarray) -> None:
+        if k != self.k or self._rail_k is None:
+            raise RuntimeError(f"vehicle: advance for step {k} at step {self.k} (output first)")
+        u = np.asarray(voltages, dtype=float)
+        w0, wdot = self._rail_k
+        t0 = k * self.h
+        dt = self.h / self.substeps
+        q, qd, phi = self.q, self.qd, self.phi
+        f = self.derivatives
+        for j in range(self.substeps):
+            ta = t0 + j * dt
+            # rail extrapolated linearly from t_k: the coupling's only approximation here
+            wa = w0 + wdot * (ta - t0)
+            wm = wa + wdot * (0.5 * dt)
+            wb = wa + wdot * dt
+            k1 = f(ta, q, qd, phi, u, wa, wdot)
+            k2 = f(ta + 0.5 * dt, q + 0.5 * dt * k1[0], qd + 0.5 * dt * k1[1], phi + 0.5 * dt * k1[2], u, wm, wdot)
+            k3 = f(ta + 0.5 * dt, q + 0.5 * dt * k2[0], qd + 0.5 * dt * k2[1], phi + 0.5 * dt * k2[2], u, wm, wdot)
+            k4 = f(ta + dt, q + dt * k3[0], qd + dt * k3[1], phi + dt * k3[2], u, wb, wdot)
+            q = q + dt / 6.0 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+            qd = qd + dt / 6.0 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+            phi = phi + dt / 6.0 * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2])
+        self.q, self.qd, self.phi = q, qd, phi
+        self.u_prev = u.copy()
+        self._rail_k = None
+        self.k += 1
