@@ -7,9 +7,6 @@
   <maintainer email="maintainers@maglev-cosim.invalid">maglev co-simulation maintainers</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>maglev_guideway</exec_depend>
-  <exec_depend>maglev_vehicle</exec_depend>
-  <exec_depend>maglev_control</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>

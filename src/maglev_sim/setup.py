@@ -18,7 +18,7 @@ setup(
         ("share/" + package_name + "/config", glob(package_name + "/config/*.yaml")),
     ],
     python_requires=">=3.10",
-    install_requires=['maglev_guideway', 'maglev_vehicle', 'maglev_control', 'numpy>=1.26,<3', 'PyYAML>=6.0,<7', 'eclipse-zenoh>=1.10,<1.11', 'rosbags>=0.11,<0.12', 'mcap>=1.2,<2', 'matplotlib>=3.8,<4'],
+    install_requires=['numpy>=1.26,<3', 'PyYAML>=6.0,<7', 'eclipse-zenoh>=1.10,<1.11', 'rosbags>=0.11,<0.12', 'mcap>=1.2,<2', 'matplotlib>=3.8,<4'],
     zip_safe=True,
     entry_points={
         "console_scripts": [

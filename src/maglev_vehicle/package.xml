@@ -7,6 +7,8 @@
   <maintainer email="maintainers@maglev-cosim.invalid">maglev co-simulation maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- the node executable runs on maglev_sim's bus/runtime; the physics core itself needs only numpy/scipy -->
+  <exec_depend>maglev_sim</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

@@ -11,14 +11,15 @@ setup(
     description='Transrapid-like 2D heave-pitch multibody vehicle and the coarse physical magnet model.',
     license="Apache-2.0",
     packages=find_packages(exclude=["test", "tests"]),
-    package_data={package_name: ["config/*.yaml"]},
+    package_data={package_name: ["config/*.yaml", "config/*/*.yaml"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/config", glob(package_name + "/config/*.yaml")),
+        ("share/" + package_name + "/config/vehicles", glob(package_name + "/config/vehicles/*.yaml")),
     ],
     python_requires=">=3.10",
-    install_requires=['numpy>=1.26,<3', 'scipy>=1.11,<2', 'PyYAML>=6.0,<7'],
+    install_requires=["maglev_sim>=0.1,<0.2", 'numpy>=1.26,<3', 'scipy>=1.11,<2', 'PyYAML>=6.0,<7'],
     zip_safe=True,
     entry_points={
         "console_scripts": [

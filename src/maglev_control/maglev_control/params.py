@@ -103,7 +103,9 @@ class MPCParams:
     obs_sigma_accel_mps2: float = 0.5
     obs_proc_sigma_gap_rate_mps: float = 1.0e-4
     obs_proc_sigma_current_a: float = 0.01
+    obs_proc_sigma_chassis_rate_mps: float = 1.0e-4
     obs_proc_sigma_disturbance_mps2: float = 0.05
+    target_filter_hz: float = 0.0
     qp_mode: str = "auto"
     osqp_eps_abs: float = 1.0e-6
     osqp_eps_rel: float = 1.0e-6
@@ -127,8 +129,9 @@ class MPCParams:
         for name in ("obs_sigma_gap_m", "obs_sigma_current_a", "obs_sigma_accel_mps2",
                      "obs_proc_sigma_disturbance_mps2"):
             _check_real(name, getattr(self, name), 0.0, 1e6)
-        for name in ("obs_proc_sigma_gap_rate_mps", "obs_proc_sigma_current_a"):
+        for name in ("obs_proc_sigma_gap_rate_mps", "obs_proc_sigma_current_a", "obs_proc_sigma_chassis_rate_mps"):
             _check_real(name, getattr(self, name), 0.0, 1e6, lo_open=False)
+        _check_real("target_filter_hz", self.target_filter_hz, 0.0, 1e3, lo_open=False)
         if self.qp_mode not in QP_MODES:
             raise ValueError(f"qp_mode: {self.qp_mode!r} is not allowed; allowed one of {QP_MODES}")
         _check_real("osqp_eps_abs", self.osqp_eps_abs, 0.0, 1.0, lo_open=False)

@@ -126,6 +126,7 @@ class Guideway:
         self.qd = np.zeros((self.n_beams, self.n_modes))
         self._psi_mid = beam.modal_shapes(np.array([0.5 * beam.L]))[0][0]
         self._slots = np.arange(self.n_beams, dtype=np.intp)
+        self._rows2 = np.arange(2 * self.n_beams, dtype=np.intp)
         self._disc: OrderedDict[float, tuple[np.ndarray, ...]] = OrderedDict()
 
     @classmethod
@@ -154,12 +155,22 @@ class Guideway:
         off = int(beam_id) - self._b_lo
         return int(self._slot_by_offset[off]) if 0 <= off < self.n_beams else None
 
+    def beam_index(self, x: np.ndarray) -> np.ndarray:
+        """Global beam index of positions x [m]: b L <= x < (b+1) L, shape as x (int64).
+
+        Pillar positions are the floats ``b * L``; x / L can round across them, so
+        the floor is corrected by comparing with those products.
+        """
+        x = np.asarray(x, dtype=float)
+        b = np.floor(x / self.L).astype(np.int64)
+        return b + (x >= (b + 1) * self.L).astype(np.int64) - (x < b * self.L).astype(np.int64)
+
     def _locate(self, x: np.ndarray, name: str, allow_ahead: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Slot, local position and 'in ring' mask of global positions ``x`` [m]."""
         x = np.atleast_1d(np.asarray(x, dtype=float))
         if not np.all(np.isfinite(x)):
             raise ValueError(f"{name}: positions must be finite")
-        b = np.floor(x / self.L).astype(np.int64)
+        b = self.beam_index(x)
         off = b - self._b_lo
         if x.size and off.min() < 0:
             raise ValueError(
@@ -218,6 +229,17 @@ class Guideway:
     def nodal_coordinates(self) -> np.ndarray:
         """Nodal [w, phi] of every node of every ring slot, shape (n_beams, n_nodes, 2) [m, rad]."""
         return np.einsum("njk,bk->bnj", self.beam.mode_nodes, self.q)
+
+    def nodal_state(self) -> np.ndarray:
+        """Nodal [w, phi, dw/dt, dphi/dt] of every node of every ring slot, shape (n_beams, n_nodes, 4).
+
+        Units [m, rad, m/s, rad/s]; what the vehicle side needs to interpolate
+        deflection and rate at its own points with eq. (2)-(3).
+        """
+        modes = self.beam.mode_nodes
+        return np.concatenate(
+            [np.einsum("njk,bk->bnj", modes, self.q), np.einsum("njk,bk->bnj", modes, self.qd)], axis=2
+        )
 
     def nodal_loads(self, x: np.ndarray, F: np.ndarray) -> np.ndarray:
         """Equivalent nodal forces/torques per ring slot, eq. (4)-(5).
@@ -289,8 +311,14 @@ class Guideway:
         if not np.all(np.isfinite(F)):
             raise ValueError("F: forces must be finite")
         Ad, B0, B1 = self.discretisation(h)
-        f0 = self.modal_loads(x0, F)
-        f1 = self.modal_loads(x1, F)
+        # both ends of the step in one pass: rows 0..n-1 start loads, n..2n-1 end loads
+        m = x0.size
+        slot, xl, _ = self._locate(np.concatenate([x0, x1]), "x0/x1", allow_ahead=False)
+        psi, _ = self.beam._shapes_fast(*self.beam.local_coords_unchecked(xl), slope=False)
+        row = slot + self.n_beams * (np.arange(2 * m) >= m)
+        onehot = (row[None, :] == self._rows2[:, None]).astype(float)
+        f01 = onehot @ (psi * np.concatenate([F, F])[:, None])
+        f0, f1 = f01[: self.n_beams], f01[self.n_beams :]
         q, qd = self.q, self.qd
         q_new = Ad[:, 0, 0] * q + Ad[:, 0, 1] * qd + B0[:, 0] * f0 + B1[:, 0] * f1
         qd_new = Ad[:, 1, 0] * q + Ad[:, 1, 1] * qd + B0[:, 1] * f0 + B1[:, 1] * f1
@@ -312,7 +340,7 @@ class Guideway:
         """
         if not math.isfinite(x_rear):
             raise ValueError(f"x_rear: {x_rear!r} must be finite")
-        target = int(math.floor(x_rear / self.L)) - self.extra_behind
+        target = int(self.beam_index(x_rear)) - self.extra_behind
         if target <= self._b_lo:
             return []
         n = self.n_beams

@@ -170,6 +170,8 @@ def run_moving_load(
         # beam 0 never recycles before t_end (extra_behind above), so its slot is fixed
         w_mid[k + 1] = psi_mid @ gw.q[slot0]
         wd_mid[k + 1] = psi_mid @ gw.qd[slot0]
+    if gw.beam_ids[slot0] != 0:  # ring sizing above guarantees this; never report another beam's history
+        raise RuntimeError("beam 0 was recycled before the end of the record")
     return MovingLoadResult(
         time_s=t,
         load_front_x_m=v * t,

@@ -30,8 +30,11 @@ class GuidewayForces:
 class GuidewaySubsystem:
     """Wraps a :class:`maglev_guideway.guideway.Guideway` (or a rigid track) in the step protocol."""
 
-    def __init__(self, guideway, h_s: float, rigid: bool = False) -> None:
+    def __init__(self, guideway, h_s: float, rigid: bool = False, rigid_before_m: float | None = None) -> None:
+        """``rigid_before_m``: the track before this x is rigid ground (an approach section):
+        forces there do not load the beams, and the rail there does not move."""
         self.gw = guideway
+        self.rigid_before = rigid_before_m
         self.h = float(h_s)
         self.rigid = bool(rigid)
         self.k = 0
@@ -62,14 +65,43 @@ class GuidewaySubsystem:
             return ids, np.zeros(len(ids))
         return ids, np.array([self.gw.midspan_deflection(int(b)) for b in ids])
 
+    def midspan_with_rate(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(beam_ids, mid-span deflection [m], its rate [m/s]) of every ring beam."""
+        ids = np.array(self.gw.beam_ids, dtype=np.int64)
+        if self.rigid:
+            z = np.zeros(len(ids))
+            return ids, z, z.copy()
+        L = self.span_m
+        w, _, wt = self.gw.rail((ids + 0.5) * L)
+        return ids, np.asarray(w, float), np.asarray(wt, float)
+
+    def nodal_loads(self, x: np.ndarray, F: np.ndarray) -> np.ndarray:
+        """Equivalent nodal forces and torques (eq. 5) of forces F at x per ring slot, (n_slots, n_nodes, 2)."""
+        if self.rigid:
+            return np.zeros((len(self.gw.beam_ids), self.gw.beam.params.n_elements + 1, 2))
+        x, F = np.asarray(x, float), np.asarray(F, float)
+        if self.rigid_before is not None:
+            on = x >= self.rigid_before
+            x, F = x[on], F[on]
+        return np.asarray(self.gw.nodal_loads(x, F))
+
     def advance(self, k: int, forces: GuidewayForces) -> None:
         if k != self.k or forces.k != k:
             raise RuntimeError(f"guideway: advance for step {k} with forces stamped {forces.k} at step {self.k}")
         x0 = np.asarray(forces.x_fap_m, dtype=float)
         x1 = x0 + forces.speed_m_s * self.h
         if not self.rigid:
-            self.gw.step(self.h, x0, x1, np.asarray(forces.force_n, dtype=float))
-            self.recycled += len(self.gw.update_boundaries(float(np.min(x1))))
+            F = np.asarray(forces.force_n, dtype=float)
+            x_rear = float(np.min(x1))
+            if self.rigid_before is not None:
+                # a force entering the first beam during the step starts at its support,
+                # where every mode shape is zero: clipping x0 there is exact for the modal load
+                on = x1 >= self.rigid_before
+                x0, x1, F = np.maximum(x0[on], self.rigid_before), x1[on], F[on]
+                x_rear = max(x_rear, self.rigid_before)
+            self.gw.step(self.h, x0, x1, F)
+            self.recycled += len(self.gw.update_boundaries(x_rear))
             _, mid = self.midspan()
             self.midspan_max_m = max(self.midspan_max_m, float(np.max(np.abs(mid))))
         self.k += 1
+

@@ -53,7 +53,10 @@ def build_guideway(sc: Scenario, train_length_m: float):
         over["damping_ratio"] = sc.damping_ratio
     params = GuidewayParams.from_yaml(**over)
     beam = Beam(params)
-    first = int(np.floor((sc.x_front_start_m - train_length_m) / params.span_m))
+    x_rear = sc.x_front_start_m - train_length_m
+    if sc.approach == "rigid":
+        x_rear = max(x_rear, 0.0)
+    first = int(np.floor(x_rear / params.span_m)) - sc.extra_beams_behind
     gw = Guideway.for_train(beam, train_length_m, extra_behind=sc.extra_beams_behind, first_beam=first)
     return beam, gw
 
@@ -77,10 +80,104 @@ def build_groups(sc: Scenario, mech) -> list[np.ndarray]:
     return make_groups(spec, mech.n_hm, np.asarray(mech.half_magnet_section))
 
 
-def design_model(mech, magnets, indices: np.ndarray, s_des: float):
+def magnet_on_primary(mech) -> tuple[np.ndarray, np.ndarray]:
+    """Per half magnet: effective mass [kg] and primary stiffness [N/m] seen at its FAP.
+
+    The magnet body's mass and primary-suspension stiffness blocks (chassis held fixed)
+    are mapped to the FAP coordinates, z_fap = C_m q_m, by the pseudo-inverse of C_m
+    (exact for a standard magnet: 2 FAPs, 2 DOF); the diagonal gives each half magnet's
+    share.  This is the plant a half-magnet controller acts on above the chassis modes.
+    """
+    n = mech.n_hm
+    m_eff = np.zeros(n)
+    k_eff = np.zeros(n)
+    mag = np.asarray(mech.half_magnet_magnet)
+    for b in np.unique(mag):
+        hm = np.flatnonzero(mag == b)
+        dofs = np.flatnonzero(np.abs(mech.C_fap[hm]).sum(axis=0) > 0)
+        Cm = mech.C_fap[np.ix_(hm, dofs)]
+        P = np.linalg.pinv(Cm)  # (dofs, hm)
+        m_eff[hm] = np.diag(P.T @ mech.M[np.ix_(dofs, dofs)] @ P)
+        k_eff[hm] = np.diag(P.T @ mech.K[np.ix_(dofs, dofs)] @ P)
+    return m_eff, k_eff
+
+
+def _fap_map(mech, rows: np.ndarray, dofs: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """diag(Pᵀ M P) with P = pinv(C[rows, dofs]): a body's matrix seen at some of its points."""
+    P = np.linalg.pinv(rows[:, dofs] if rows.ndim == 2 else rows)
+    return np.diag(P.T @ M @ P)
+
+
+def magnet_chassis(mech) -> dict[str, np.ndarray]:
+    """Per half magnet: magnet mass and primary spring at its FAP, and the chassis point behind it.
+
+    The chassis a half magnet's primary spring attaches to is seen at that attachment point:
+    effective mass (chassis mass matrix mapped to its attachment points by the
+    pseudo-inverse, diagonal) and the air-spring support (car body held fixed), mapped the same way.
+    Returns arrays (n_hm,): m, k_p, c_p, m_a, k_a, c_a.
+    """
+    n = mech.n_hm
+    out = {k: np.zeros(n) for k in ("m", "k_p", "c_p", "m_a", "k_a", "c_a")}
+    m_eff, k_p = magnet_on_primary(mech)
+    out["m"], out["k_p"] = m_eff, k_p
+    G = mech.G_spring
+    prim = np.array([r == "primary" for r in mech.spring_role])
+    sec = ~prim
+    nd = mech.n_dof
+    body_of_dof = np.repeat(np.arange(nd // 2), 2)
+    # primary damping at the FAPs, like the stiffness
+    mag = np.asarray(mech.half_magnet_magnet)
+    Dp = (G[prim].T * mech.spring_d[prim]) @ G[prim]
+    for b in np.unique(mag):
+        hm = np.flatnonzero(mag == b)
+        dofs = np.flatnonzero(body_of_dof == b)
+        P = np.linalg.pinv(mech.C_fap[np.ix_(hm, dofs)])
+        out["c_p"][hm] = np.diag(P.T @ Dp[np.ix_(dofs, dofs)] @ P)
+    # the chassis behind each half magnet: the primary spring of its magnet nearest to its FAP
+    Ks = (G[sec].T * mech.spring_k[sec]) @ G[sec]
+    Ds = (G[sec].T * mech.spring_d[sec]) @ G[sec]
+    topo = mech.topology
+    springs = topo.springs
+    def ends(s, b):
+        """(x on magnet b, other body, x on the other body) of a primary spring touching b, or None."""
+        if s.carrier == b:
+            return s.carrier_x_m, s.carried, s.carried_x_m
+        if s.carried == b:
+            return s.carried_x_m, s.carrier, s.carrier_x_m
+        return None
+
+    for j in range(n):
+        b = int(mag[j])
+        cand = [ends(s, b) for i, s in enumerate(springs) if prim[i] and ends(s, b) is not None]
+        xm, c, xa = min(cand, key=lambda e: abs(e[0] - mech.fap_x_m[j]))
+        pts = sorted({e[2] for bb in range(topo.n_bodies) for k, s in enumerate(springs)
+                      if prim[k] and (e := ends(s, bb)) is not None and e[1] == c and topo.bodies[bb].kind == "magnet"})
+        dofs = np.flatnonzero(body_of_dof == c)
+        xc = topo.bodies[c].x_m
+        C = np.array([[1.0, -(x - xc)] for x in pts])  # z at the chassis' attachment points
+        P = np.linalg.pinv(C)
+        row = pts.index(xa)
+        out["m_a"][j] = (P.T @ mech.M[np.ix_(dofs, dofs)] @ P)[row, row]
+        out["k_a"][j] = (P.T @ Ks[np.ix_(dofs, dofs)] @ P)[row, row]
+        out["c_a"][j] = (P.T @ Ds[np.ix_(dofs, dofs)] @ P)[row, row]
+    return out
+
+
+def design_model(mech, magnets, indices: np.ndarray, s_des: float, kind: str = "magnet_chassis"):
     """Linear half-magnet prediction models (x = [s, ṡ, i]) for the given half magnets.
 
-    The "magnetic wheel" view: each half magnet carries the mass m = F0/g it levitates.
+    ``kind``:
+    * ``"magnet_chassis"`` (default): the half magnet's share of its magnet body on its primary
+      spring, and the chassis attachment point behind it (its effective mass on the air springs,
+      car body held fixed) — two masses, so the controller sees the lightly damped chassis modes
+      (~8 Hz) that an integrating gap loop on a one-mass model destabilises.
+    * ``"magnet_on_primary"``: the half magnet's share of its magnet body on the
+      primary suspension, chassis held fixed: m = effective mass at the FAP, and the
+      primary stiffness adds to the magnetic stiffness (F_s + k_p).  The chassis and car
+      body motion enter as the disturbance the observer estimates.
+    * ``"magnetic_wheel"``: a point mass m = F0/g per half magnet (the levitated share),
+      no suspension — too optimistic about the inertia above the primary suspension's
+      frequency (~14 Hz) and unstable on this vehicle at the default weights.
     """
     from maglev_control.model import HalfMagnetLinearModel
 
@@ -88,9 +185,22 @@ def design_model(mech, magnets, indices: np.ndarray, s_des: float):
     F0 = np.asarray(mech.F0, dtype=float)
     lin = magnets.linearize(np.full(mech.n_hm, s_des), F0)
     eq = magnets.equilibrium(np.full(mech.n_hm, s_des), F0)
+    extra = {}
+    if kind == "magnet_chassis":
+        mc = magnet_chassis(mech)
+        m_eff, k_p = mc["m"], np.zeros(mech.n_hm)
+        extra = {k: mc[k][idx] for k in ("k_p", "c_p", "m_a", "k_a", "c_a")}
+    elif kind == "magnet_on_primary":
+        m_eff, k_p = magnet_on_primary(mech)
+    elif kind == "magnet_mass":
+        m_eff, k_p = magnet_on_primary(mech)[0], np.zeros(mech.n_hm)
+    elif kind == "magnetic_wheel":
+        m_eff, k_p = F0 / G, np.zeros(mech.n_hm)
+    else:
+        raise ValueError(f"design model kind {kind!r}; allowed: magnet_on_primary, magnetic_wheel")
     return HalfMagnetLinearModel(
-        m=F0[idx] / G,
-        F_s=np.asarray(lin["dF_ds_i"])[idx],
+        m=m_eff[idx],
+        F_s=np.asarray(lin["dF_ds_i"])[idx] + k_p[idx],
         F_i=np.asarray(lin["dF_di"])[idx],
         L_d=np.asarray(lin["L_d"])[idx],
         psi_s=np.asarray(lin["dpsi_ds"])[idx],
@@ -99,6 +209,7 @@ def design_model(mech, magnets, indices: np.ndarray, s_des: float):
         i0=np.asarray(eq["current_a"])[idx],
         u0=np.asarray(eq["voltage_v"])[idx],
         u_max=np.asarray(magnets.u_max_v)[idx],
+        **extra,
     )
 
 

@@ -52,6 +52,10 @@ class Scenario:
     initial_gap_offset_m: float = 0.0
     #: front of the train at t = 0 (0: the foremost force enters beam 0)
     x_front_start_m: float = 0.0
+    #: track behind x = 0: "rigid" (an at-grade approach: the train starts levitated on it and
+    #: enters undeflected beams, as in the paper's Fig. 7) or "elastic" (the train starts on
+    #: undeflected elastic beams, which then sag under it: a drop-load transient)
+    approach: str = "rigid"
     section_loads: tuple[SectionLoadStep, ...] = ()
     #: safe gap window; leaving it marks the run unstable
     gap_safe_min_m: float = 0.003
@@ -60,6 +64,10 @@ class Scenario:
     stop_on_unsafe: bool = True
     #: vehicle integrator sub-steps per macro step
     vehicle_substeps: int | None = None
+    #: ROS 2 parameter files of the nodes (None: the packages' defaults)
+    guideway_params: str | None = None
+    vehicle_params: tuple[str, ...] = ()
+    controller_params: str | None = None
     source: str = "<defaults>"
 
     # ------------------------------------------------------------------ build
@@ -105,6 +113,9 @@ class Scenario:
                     raise ValueError(f"{source}: section_loads[{i}] must have keys section, fraction, t_s; got {item!r}")
                 parsed.append(SectionLoadStep(int(item["section"]), float(item["fraction"]), float(item.get("t_s", 0.0))))
             kwargs["section_loads"] = tuple(parsed)
+        if "vehicle_params" in kwargs:
+            vp = kwargs["vehicle_params"]
+            kwargs["vehicle_params"] = (vp,) if isinstance(vp, str) else tuple(vp or ())
         sc = cls(**kwargs, source=source)
         sc.validate()
         return sc
@@ -140,6 +151,8 @@ class Scenario:
         num("vehicle_substeps", 1, 100, integer=True, optional=True)
         if self.guideway not in GUIDEWAY_KINDS:
             raise ValueError(f"{src}: field 'guideway' = {self.guideway!r}; allowed: {list(GUIDEWAY_KINDS)}")
+        if self.approach not in ("rigid", "elastic"):
+            raise ValueError(f"{src}: field 'approach' = {self.approach!r}; allowed: ['rigid', 'elastic']")
         if self.mode not in MODES:
             raise ValueError(f"{src}: field 'mode' = {self.mode!r}; allowed: {list(MODES)}")
         if not isinstance(self.groups, (str, int)) or isinstance(self.groups, bool):
@@ -150,6 +163,19 @@ class Scenario:
             if not (math.isfinite(ld.t_s) and ld.t_s >= 0):
                 raise ValueError(f"{src}: section_loads[{i}].t_s = {ld.t_s} must be >= 0")
 
+    def with_params_files(self, node_name: str, files: list[str]) -> "Scenario":
+        """The scenario with a node's parameter files replaced (``--params-file`` of a node)."""
+        for f in files:
+            if not Path(f).is_file():
+                raise ValueError(f"--params-file {f}: file not found")
+        if node_name == "guideway_node":
+            return self.replace(guideway_params=files[-1])
+        if node_name == "vehicle_node":
+            return self.replace(vehicle_params=tuple(files))
+        if node_name.startswith("controller_node"):
+            return self.replace(controller_params=files[-1])
+        return self
+
     # ------------------------------------------------------------------ misc
     @property
     def speed_m_s(self) -> float:
@@ -158,6 +184,7 @@ class Scenario:
     def to_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
         d["section_loads"] = [dataclasses.asdict(s) for s in self.section_loads]
+        d["vehicle_params"] = list(self.vehicle_params)
         return d
 
     def to_json(self) -> str:

@@ -34,11 +34,13 @@ class VehicleOutputs:
     gap_fap_m: np.ndarray
     gap_rate_fap_m_s: np.ndarray
     gap_gmu_m: np.ndarray
+    gap_rate_gmu_m_s: np.ndarray
     current_a: np.ndarray
     force_n: np.ndarray
     q: np.ndarray
     qd: np.ndarray
     flux: np.ndarray
+    qdd: np.ndarray
     carbody_acc_m_s2: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
@@ -127,7 +129,7 @@ class VehicleSubsystem:
         x_fap = xf + mech.fap_x_m
         x_gmu = xf + mech.gmu_x_m
         w_f, wx_f, wt_f = rail.rail_at(x_fap)
-        w_g, _, _ = rail.rail_at(x_gmu)
+        w_g, wx_g, wt_g = rail.rail_at(x_gmu)
         wdot_f = wt_f + self.v * wx_f
         self._rail_k = (w_f, wdot_f)
         _, qdd, phid, F, s, sd = self.derivatives(t, self.q, self.qd, self.phi, self.u_prev, w_f, wdot_f)
@@ -138,8 +140,9 @@ class VehicleSubsystem:
             k=k, t_s=t, x_front_m=xf, speed_m_s=self.v, x_fap_m=x_fap, x_gmu_m=x_gmu,
             z_fap_m=z_fap, zd_fap_m_s=mech.C_fap @ self.qd, z_gmu_m=z_gmu,
             zdd_gmu_m_s2=mech.C_gmu @ qdd, gap_fap_m=s, gap_rate_fap_m_s=sd,
-            gap_gmu_m=z_gmu - w_g, current_a=current, force_n=F,
-            q=self.q.copy(), qd=self.qd.copy(), flux=self.phi.copy(),
+            gap_gmu_m=z_gmu - w_g, gap_rate_gmu_m_s=mech.C_gmu @ self.qd - (wt_g + self.v * wx_g),
+            current_a=current, force_n=F,
+            q=self.q.copy(), qd=self.qd.copy(), flux=self.phi.copy(), qdd=qdd,
             carbody_acc_m_s2=qdd[mech.carbody_heave_dofs()],
         )
 

@@ -36,7 +36,7 @@ DURABILITY = {"transient_local": 1, "volatile": 2}
 HISTORY = {"keep_last": 1, "keep_all": 2}
 #: rmw_zenoh_cpp's default profile (qos.cpp): what an empty QoS field means
 DEFAULT_QOS_RMW_ZENOH = QoS("reliable", "volatile", "keep_last", 42)
-#: depth rmw_zenoh substitutes when a keep_last profile asks for 0
+#: depth rmw_zenoh substitutes when a profile asks for 0
 DEFAULT_DEPTH = 42
 
 ATTACHMENT_SIZE = 33
@@ -149,7 +149,8 @@ def qos_to_keyexpr(qos: QoS, omit_defaults: bool = False) -> str:
     (reliable, volatile, keep_last, 42), e.g. ``::,10:,:,:,,`` for depth 10.
     Deadline, lifespan and liveliness are always the defaults (empty).
     """
-    depth = qos.depth if not (qos.history == "keep_last" and qos.depth == 0) else DEFAULT_DEPTH
+    # rmw_zenoh's best_available_qos replaces depth 0 by 42 whatever the history; announce the same
+    depth = qos.depth or DEFAULT_DEPTH
     vals = [RELIABILITY[qos.reliability], DURABILITY[qos.durability], HISTORY[qos.history], depth]
     if omit_defaults:
         d = DEFAULT_QOS_RMW_ZENOH

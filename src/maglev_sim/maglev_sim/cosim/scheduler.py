@@ -50,7 +50,8 @@ class RunResult:
 
 def build_subsystems(sc: Scenario, models=None):
     m = models or bringup.build_models(sc)
-    gsub = GuidewaySubsystem(m.guideway, m.h_s, rigid=(sc.guideway == "rigid"))
+    gsub = GuidewaySubsystem(m.guideway, m.h_s, rigid=(sc.guideway == "rigid"),
+                             rigid_before_m=0.0 if sc.approach == "rigid" else None)
     substeps = sc.vehicle_substeps or 1
     loads = [(s.section, s.fraction, s.t_s) for s in sc.section_loads]
     vsub = VehicleSubsystem(m.mech, m.magnets, sc.speed_m_s, m.h_s, substeps=substeps,

@@ -284,6 +284,10 @@ class McapRunWriter:
             self.stats.per_topic[topic] = 0
             return channel_id
 
+    def has_topic(self, topic: str) -> bool:
+        """True once ``topic`` has a channel in the file."""
+        return topic in self._topics
+
     # ------------------------------------------------------------------ hot path
     def write(self, topic: str, msg_type: str, cdr: bytes, log_time_ns: int, publish_time_ns: int | None = None) -> None:
         """Append one CDR message (encapsulation header included) at sim time ``log_time_ns``."""

@@ -46,8 +46,7 @@ class Recorder:
     bus
         Any backend.  With ``topics=None`` on an in-process bus the recorder
         uses the bus's ``taps`` (sees every publication); on other backends
-        it asks the bus for its graph (``topic_names_and_types()``) if the
-        backend provides it, via :meth:`discover`.
+        it subscribes to what the bus's graph shows, via :meth:`discover`.
     writer
         Open writer; the recorder does not own it (close it yourself, or use
         :meth:`close` which closes both).
@@ -87,13 +86,20 @@ class Recorder:
             for topic, msg_type in topics:
                 self.subscribe(topic, msg_type)
 
+    @property
+    def topics(self) -> list[str]:
+        """Topics subscribed to (sorted)."""
+        return sorted(self._subs)
+
     def qos_for(self, topic: str, msg_type: str) -> QoS:
         return self._qos.get(topic) or default_qos(topic, msg_type)
 
-    def subscribe(self, topic: str, msg_type: str) -> None:
-        """Add one topic (idempotent)."""
+    def subscribe(self, topic: str, msg_type: str, qos: QoS | None = None) -> None:
+        """Add one topic (idempotent); ``qos`` is the publisher's offered QoS if known."""
         if topic in self._subs:
             return
+        if qos is not None and topic not in self._qos:
+            self._qos[topic] = qos
         qos = self.qos_for(topic, msg_type)
         self.writer.add_topic(topic, msg_type, qos)
         self._subs[topic] = self._node.create_subscription(
@@ -101,15 +107,27 @@ class Recorder:
         )
 
     def discover(self) -> int:
-        """Subscribe to every topic the bus's graph reports (backends that have one); returns how many were added."""
-        graph = getattr(self.bus, "topic_names_and_types", None)
-        if graph is None:
-            return 0
+        """Subscribe to every published topic the bus's graph shows; returns how many were added.
+
+        Uses ``bus.graph()`` (zenoh backend: liveliness tokens, which also carry
+        the publishers' offered QoS) or ``bus.topic_names_and_types()``; a no-op
+        on backends with neither.  Call it again to pick up late publishers.
+        Topics with several types or types unknown to the type store are skipped.
+        """
+        found: list[tuple[str, list[str], QoS | None]] = []
+        if hasattr(self.bus, "graph"):
+            g = self.bus.graph()
+            for topic in g.topics():
+                pubs = g.publishers(topic)
+                if pubs:
+                    found.append((topic, sorted({e.msg_type for e in pubs}), pubs[0].qos))
+        elif hasattr(self.bus, "topic_names_and_types"):
+            for topic, types in self.bus.topic_names_and_types():
+                found.append((topic, [types] if isinstance(types, str) else list(types), None))
         n = 0
-        for topic, types in graph():
-            types = [types] if isinstance(types, str) else list(types)
+        for topic, types, qos in found:
             if topic not in self._subs and len(types) == 1 and types[0] in TYPESTORE.types:
-                self.subscribe(topic, types[0])
+                self.subscribe(topic, types[0], qos)
                 n += 1
         return n
 
@@ -124,7 +142,7 @@ class Recorder:
                 self.last_t_ns = t
         else:
             t = self.last_t_ns
-        if topic not in self._subs and topic not in self.writer._topics:
+        if topic not in self._subs and not self.writer.has_topic(topic):
             self.writer.add_topic(topic, msg_type, self.qos_for(topic, msg_type))
         self.writer.write(topic, msg_type, bytes(data), t)
         self.count += 1
@@ -133,7 +151,7 @@ class Recorder:
         """Direct in-process path: write ``cdr`` at sim time ``t_ns`` without the bus."""
         if t_ns > self.last_t_ns:
             self.last_t_ns = t_ns
-        if topic not in self.writer._topics:
+        if not self.writer.has_topic(topic):
             self.writer.add_topic(topic, msg_type, self.qos_for(topic, msg_type))
         self.writer.write(topic, msg_type, cdr, t_ns)
         self.count += 1

@@ -1,0 +1,1 @@
+"""Analyses of the coupled model that are not simulations (linear stability, design checks)."""

@@ -1,0 +1,140 @@
+"""Linear closed-loop stability of vehicle + magnets + MPC on a rigid guideway.
+
+The plant (mechanics and magnet fluxes, linearised at the levitated equilibrium) is
+discretised exactly with the chopper's zero-order hold; each half magnet's controller is
+its steady-state Kalman filter, target calculation and unconstrained MPC move (= LQR,
+which is what the MPC does whenever no constraint is active).  The closed loop is one
+linear discrete-time system; its spectral radius decides small-signal stability.
+
+State of the closed loop: [q, q̇, ΔΦ] (plant), u_{k-1} (the voltage still applied when the
+current is measured — with eddy currents the coil current depends on it), and the
+observers' a-priori estimates [Δs, Δṡ, Δi, r, ṙ, d] per half magnet.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+
+@dataclass
+class ClosedLoop:
+    A: np.ndarray            # closed-loop transition matrix
+    eigs: np.ndarray         # its eigenvalues (discrete)
+    spectral_radius: float
+    Ts_s: float
+
+    @property
+    def stable(self) -> bool:
+        return self.spectral_radius < 1.0
+
+    def continuous_poles(self) -> np.ndarray:
+        """Equivalent continuous poles log(λ)/Ts [1/s]."""
+        return np.log(self.eigs.astype(complex)) / self.Ts_s
+
+    def least_damped(self, n: int = 5) -> list[tuple[float, float]]:
+        """The n least damped modes as (frequency [Hz], damping ratio)."""
+        p = self.continuous_poles()
+        p = p[np.imag(p) >= 0]
+        wn = np.abs(p)
+        zeta = -np.real(p) / np.maximum(wn, 1e-12)
+        order = np.argsort(zeta)
+        return [(float(wn[i] / (2 * np.pi)), float(zeta[i])) for i in order[:n]]
+
+
+def plant_matrices(mech, magnets, s_des: float):
+    """Continuous plant: A (nx, nx), B (nx, h) for x = [q, q̇, ΔΦ] on a rigid rail."""
+    from maglev_vehicle.stability import voltage_fed_state_matrix
+
+    lin = magnets.linearize(np.full(mech.n_hm, s_des), mech.F0)
+    A = voltage_fed_state_matrix(mech, lin)
+    n, h = mech.n_dof, mech.n_hm
+    B = np.zeros((2 * n + h, h))
+    B[2 * n:, :] = np.diag(lin["dstatedot_du"])
+    return A, B, lin
+
+
+def closed_loop(mech, magnets, mpcs: list, groups: list[np.ndarray], Ts_s: float) -> ClosedLoop:
+    """Closed-loop transition matrix of the sampled system (unconstrained controllers)."""
+    n, h = mech.n_dof, mech.n_hm
+    A, B, lin = plant_matrices(mech, magnets, mech.s_des_m)
+    nx = A.shape[0]
+    # exact ZOH discretisation
+    M = np.zeros((nx + h, nx + h))
+    M[:nx, :nx] = A * Ts_s
+    M[:nx, nx:] = B * Ts_s
+    E = scipy.linalg.expm(M)
+    Ad, Bd = E[:nx, :nx], E[:nx, nx:]
+    # measurements y = Hx x + Hu u_prev: gap at GMU, current, acceleration at GMU
+    Cg = mech.C_gmu
+    Hs = np.zeros((h, nx)); Hs[:, :n] = Cg
+    Ha = Cg @ A[n:2 * n, :]
+    Hi = np.zeros((h, nx))
+    Hi[:, :n] = lin["dcurrent_ds"][:, None] * mech.C_fap
+    Hi[:, 2 * n:] = np.diag(lin["dcurrent_dstate"])
+    Hiu = np.diag(lin["dcurrent_du"])
+    from maglev_control.model import NX
+
+    na = NX + 1
+    # per half magnet: observer a-priori estimate (4) and the filtered target disturbance (1)
+    nc = na + 1
+    nz = nx + h + nc * h
+    Acl = np.zeros((nz, nz))
+    iu = slice(nx, nx + h)
+    for mpc, idx in zip(mpcs, groups):
+        obs = mpc.observer
+        K = mpc.qp.K              # (g, 3)
+        Td = mpc._T_d             # (g, 4): [x_s; u_s] per unit d
+        for j, hm in enumerate(np.asarray(idx)):
+            L, C, Aa, Ba = obs.L[j], obs.C[j], obs.Aa[j], obs.Ba[j]
+            ny = C.shape[0]
+            Kt = np.zeros(na)
+            Kt[:NX] = -K[j]
+            Kt[NX] = Td[j, NX] + K[j] @ Td[j, :NX]
+            # y rows for this half magnet, in the observer's order [s, i, (acc)]
+            Hx = [Hs[hm], Hi[hm]] + ([Ha[hm]] if ny == 3 else [])
+            Hu = [np.zeros(h), Hiu[hm]] + ([np.zeros(h)] if ny == 3 else [])
+            Hx, Hu = np.array(Hx), np.array(Hu)
+            base = nx + h + nc * hm
+            io = slice(base, base + nc)
+            a = mpc._alpha_d
+            F = np.eye(na) - L @ C                      # x̂_f = F x̂_p + L y
+            # d_t' = (1-a) d_t + a d̂_f ;  Δu = -K x̂_f[:3] + (Td[3] + K·Td[:3]) d_t'
+            e3 = np.zeros(na); e3[NX] = 1.0
+            Kx = np.zeros(na); Kx[:NX] = -K[j]
+            kd = Kt[NX]
+            # as maps of z = [x̂_p (4), d_t (1)], x and u_prev:
+            df_z = np.hstack([F, np.zeros((na, 1))])    # x̂_f from z
+            dt_z = a * (e3 @ df_z); dt_z[na] += 1.0 - a  # d_t' from z
+            dt_x = a * (e3 @ L @ Hx)
+            dt_u = a * (e3 @ L @ Hu)
+            du_xp = Kx @ df_z + kd * dt_z
+            du_x = Kx @ L @ Hx + kd * dt_x
+            du_u = Kx @ L @ Hu + kd * dt_u
+            # plant input and u_prev
+            Acl[:nx, io] += np.outer(Bd[:, hm], du_xp)
+            Acl[:nx, :nx] += np.outer(Bd[:, hm], du_x)
+            Acl[:nx, iu] += np.outer(Bd[:, hm], du_u)
+            Acl[nx + hm, io] = du_xp
+            Acl[nx + hm, :nx] = du_x
+            Acl[nx + hm, iu] = du_u
+            # observer: x̂_p' = Aa x̂_f + Ba Δu ; filter state d_t'
+            ip = slice(base, base + na)
+            Acl[ip, io] = Aa @ df_z + np.outer(Ba, du_xp)
+            Acl[ip, :nx] = Aa @ L @ Hx + np.outer(Ba, du_x)
+            Acl[ip, iu] = Aa @ L @ Hu + np.outer(Ba, du_u)
+            Acl[base + na, io] = dt_z
+            Acl[base + na, :nx] = dt_x
+            Acl[base + na, iu] = dt_u
+    Acl[:nx, :nx] += Ad
+    eigs = np.linalg.eigvals(Acl)
+    return ClosedLoop(Acl, eigs, float(np.max(np.abs(eigs))), Ts_s)
+
+
+def scenario_closed_loop(sc) -> ClosedLoop:
+    from maglev_sim import bringup
+
+    m = bringup.build_models(sc)
+    mpcs = [bringup.build_mpc_group(sc, m.mech, m.magnets, m.mpc_params, idx, m.h_s) for idx in m.groups]
+    return closed_loop(m.mech, m.magnets, mpcs, m.groups, m.h_s)

@@ -1,0 +1,185 @@
+"""The vehicle model's data as a JSON-ready dict (``maglev vehicle info``)."""
+from __future__ import annotations
+
+import numpy as np
+
+from maglev_vehicle.mechanics import VehicleMechanics
+from maglev_vehicle.stability import open_loop_analysis
+
+
+def _rng(a: np.ndarray, digits: int = 6) -> dict:
+    a = np.asarray(a, dtype=float)
+    return {"min": round(float(a.min()), digits), "max": round(float(a.max()), digits),
+            "mean": round(float(a.mean()), digits)}
+
+
+def _by_kind(values: np.ndarray, kinds: list[str], digits: int) -> dict:
+    k = np.array(kinds)
+    return {kind: _rng(values[k == kind], digits) for kind in ("standard", "bow") if np.any(k == kind)}
+
+
+def magnet_on_primary_hz(mech: VehicleMechanics) -> dict:
+    """Eigenfrequencies [Hz] of each magnet body on its primary springs with the chassis clamped.
+
+    Returns ``{kind: [heave-like, pitch-like] ranges}`` over the magnets of each kind.
+    """
+    out: dict[str, list] = {}
+    kinds = {}
+    for h, b in enumerate(mech.half_magnet_magnet):
+        kinds[int(b)] = mech.half_magnet_kind[h]
+    for b, kind in kinds.items():
+        dof = [2 * b, 2 * b + 1]
+        Kb = mech.K[np.ix_(dof, dof)]
+        Mb = np.diag(np.diag(mech.M)[dof])
+        lam = np.sort(np.linalg.eigvals(np.linalg.solve(Mb, Kb)).real)
+        out.setdefault(kind, []).append(np.sqrt(np.clip(lam, 0, None)) / (2 * np.pi))
+    return {k: {"low_hz": _rng([v[0] for v in vals], 3), "high_hz": _rng([v[1] for v in vals], 3)}
+            for k, vals in out.items()}
+
+
+def vehicle_info(mech: VehicleMechanics, magnets, per_half_magnet: bool = True) -> dict:
+    """Model data: counts, masses, equilibrium, suspension frequencies, open-loop poles.
+
+    Parameters
+    ----------
+    mech : the mechanics
+    magnets : :class:`maglev_vehicle.magnet.MagnetModel` of ``mech.half_magnet_kind``
+    per_half_magnet : include per-half-magnet arrays (forces, currents, voltages, positions)
+    """
+    n_hm = mech.n_hm
+    s0 = np.full(n_hm, mech.s_des_m)
+    eq = magnets.equilibrium(s0, mech.F0)
+    F_model = magnets.force(eq["state"], s0)
+    W = mech.total_weight_n
+    res = mech.body_force_residuals()
+    counts = mech.body_counts()
+    mag_kinds = {}
+    for h, b in enumerate(mech.half_magnet_magnet):
+        mag_kinds[int(b)] = mech.half_magnet_kind[h]
+
+    equilibrium = {
+        "gap_m": mech.s_des_m,
+        "weight_n": round(W, 3),
+        "force_sum_n": round(float(F_model.sum()), 3),
+        "force_balance_rel_error": float(abs(F_model.sum() - W) / W),
+        "force_n": _rng(mech.F0, 1),
+        "force_n_by_kind": _by_kind(mech.F0, mech.half_magnet_kind, 1),
+        "current_a": _rng(eq["current_a"], 4),
+        "current_a_by_kind": _by_kind(eq["current_a"], mech.half_magnet_kind, 4),
+        "voltage_v": _rng(eq["voltage_v"], 4),
+        "flux_density_gap_t": _rng(eq["flux_density_t"], 4),
+        "body_balance_max_rel_residual": float(np.abs(res).max() / W),
+        "force_distribution_rule": (
+            "statically determinate design rule, top of the load path down: car-body weight -> air springs, "
+            "chassis weight + air-spring loads -> primary attachment points, magnet weight + primary loads -> "
+            "FAPs; each body's loads are shared by its supports as a rigid body on its support springs "
+            "(stiffness-weighted least-squares, = lever rule for two supports; FAPs equal weights)"),
+    }
+    if per_half_magnet:
+        equilibrium["per_half_magnet"] = {
+            "name": list(mech.half_magnet_names), "force_n": [round(float(v), 2) for v in mech.F0],
+            "current_a": [round(float(v), 4) for v in eq["current_a"]],
+            "voltage_v": [round(float(v), 4) for v in eq["voltage_v"]],
+        }
+
+    modes = mech.classify_modes()
+    freq = np.array([m["freq_hz"] for m in modes])
+    held = [m for m in modes if m["body"] == "magnet"]
+    susp = {
+        "what": ("undamped eigenfrequencies of M q'' + (K + k_hold C_fap^T C_fap) q = 0: the mechanics with "
+                 "every FAP held at its nominal gap by a vertical spring of k_hold (a stand-in for the gap "
+                 "controller); each mode is labelled by the body kind holding most of its kinetic energy"),
+        "hold_stiffness_n_per_m": mech.hold_stiffness_n_per_m,
+        "all_hz": [round(float(f), 4) for f in freq],
+        "lowest": [{"freq_hz": round(m["freq_hz"], 4), "body": m["body"], "motion": m["motion"]}
+                   for m in modes[:12]],
+        "carbody_hz": [round(m["freq_hz"], 4) for m in modes if m["body"] == "carbody"],
+        "chassis_hz": _rng([m["freq_hz"] for m in modes if m["body"] == "chassis"], 3),
+        "magnet_on_hold_springs_hz": _rng([m["freq_hz"] for m in held], 2) if held else None,
+        "magnet_on_primary_chassis_clamped_hz": magnet_on_primary_hz(mech),
+    }
+
+    ol = open_loop_analysis(mech, magnets)
+    dec = ol["inertia"]
+    pv, pc = ol["voltage_fed_poles"], ol["current_fed_poles"]
+    k_s = ol["negative_stiffness_n_per_m"]
+    prim = mech.spring_k[np.array([r == "primary" for r in mech.spring_role])]
+    poles = {
+        "count": int(len(pv)),
+        "expected": dec["n_negative"],
+        "rank_C_fap": dec["rank_C_fap"],
+        "voltage_fed_1_per_s": [round(float(p.real), 4) for p in pv],
+        "voltage_fed_max_imag_1_per_s": float(np.max(np.abs(pv.imag))) if len(pv) else 0.0,
+        "current_fed_count": int(len(pc)),
+        "current_fed_1_per_s": _rng(pc.real, 3) if len(pc) else None,
+        "inertia_count": {
+            "negative_eigenvalues_K_minus_CT_ks_C": dec["n_negative"],
+            "magnet_blocks_chassis_clamped": dec["magnet_blocks"],
+            "structure_schur_complement": dec["structure_schur"],
+        },
+        "magnetic_negative_stiffness_n_per_m": _rng(k_s, 0),
+        "primary_stiffness_per_point_n_per_m": _rng(prim, 0),
+        "explanation": (
+            f"Linearised mechanics + magnets (voltage held at u0, rigid rail, state [q, q', flux], "
+            f"{2 * mech.n_dof + n_hm} states). By the inertia theorem (energy function dissipative through D, R) "
+            f"the number of right-half-plane poles equals the number of negative eigenvalues of the "
+            f"constant-current stiffness K - C_fap^T diag(k_s) C_fap, k_s = -dF/ds|_i. That term has rank "
+            f"rank(C_fap) = {dec['rank_C_fap']} = 2 per magnet body (a bow magnet's 3 FAPs span only heave and "
+            f"pitch), so at most {dec['rank_C_fap']}. Inertia additivity over [magnets | structure]: "
+            f"{dec['magnet_blocks']} from the magnet bodies on their primary springs with chassis clamped "
+            f"(negative where k_s exceeds the elastomer stiffness) + {dec['structure_schur']} from the chassis/car "
+            f"bodies = {dec['n_negative']}; all poles real: each magnet diverges in heave and pitch like an "
+            f"unsupported EMS magnet."),
+    }
+
+    return {
+        "vehicle": mech.topology.name,
+        "vehicle_file": mech.topology.source,
+        "mechanical_dof": mech.n_dof,
+        "half_magnets": n_hm,
+        "half_magnets_by_kind": {k: int(sum(1 for x in mech.half_magnet_kind if x == k)) for k in ("standard", "bow")},
+        "magnets_by_kind": {k: int(sum(1 for x in mag_kinds.values() if x == k)) for k in ("standard", "bow")},
+        "sections": mech.n_sections,
+        "bodies": {**counts, "total": mech.n_bodies},
+        "body_order": "per section front to rear: car body, chassis c0..c3 front to rear, magnets front to rear; "
+                      "DOF per body [z (down), theta (nose-up)]",
+        "total_mass_kg": round(mech.total_mass_kg, 3),
+        "empty_mass_kg": mech.empty_mass_kg,
+        "payload_factor": mech.payload_factor,
+        "payload_mass_kg": round(mech.payload_mass_kg, 3),
+        "mass_by_kind_kg": {k: round(float(mech.body_mass_kg[np.array(mech.body_kind) == k].sum()), 3)
+                            for k in ("carbody", "chassis", "magnet")},
+        "length_m": mech.length_m,
+        "fap_x_m": _rng(mech.fap_x_m, 4) | ({"per_half_magnet": [round(float(v), 4) for v in mech.fap_x_m]}
+                                           if per_half_magnet else {}),
+        "gmu_x_m": _rng(mech.gmu_x_m, 4) | ({"per_half_magnet": [round(float(v), 4) for v in mech.gmu_x_m]}
+                                           if per_half_magnet else {}),
+        "equilibrium": equilibrium,
+        "suspension_frequencies_hz": susp,
+        "open_loop_unstable_poles": poles,
+    }
+
+
+def format_text(info: dict) -> str:
+    """Short human-readable summary of :func:`vehicle_info`."""
+    e, s, p = info["equilibrium"], info["suspension_frequencies_hz"], info["open_loop_unstable_poles"]
+    b = info["bodies"]
+    lines = [
+        f"vehicle           {info['vehicle']}  ({info['vehicle_file']})",
+        f"sections          {info['sections']}; bodies {b['total']} = {b['carbody']} car bodies + "
+        f"{b['chassis']} chassis + {b['magnet']} magnets; {info['mechanical_dof']} DOF",
+        f"half magnets      {info['half_magnets']} ({info['half_magnets_by_kind']['standard']} standard, "
+        f"{info['half_magnets_by_kind']['bow']} bow)",
+        f"mass              {info['total_mass_kg'] / 1e3:.2f} t (empty {info['empty_mass_kg'] / 1e3:.2f} t, payload "
+        f"factor {info['payload_factor']}); length {info['length_m']:.3f} m",
+        f"equilibrium       gap {e['gap_m'] * 1e3:.1f} mm; F0 {e['force_n']['min'] / 1e3:.1f}..{e['force_n']['max'] / 1e3:.1f} kN "
+        f"(sum/weight - 1 = {e['force_balance_rel_error']:.1e}); current {e['current_a']['min']:.2f}.."
+        f"{e['current_a']['max']:.2f} A; voltage {e['voltage_v']['min']:.2f}..{e['voltage_v']['max']:.2f} V",
+        f"car body modes    {', '.join(f'{f:.3f}' for f in s['carbody_hz'])} Hz (FAPs held by "
+        f"{s['hold_stiffness_n_per_m']:.1e} N/m)",
+        f"chassis modes     {s['chassis_hz']['min']:.2f}..{s['chassis_hz']['max']:.2f} Hz",
+        f"open-loop poles   {p['count']} unstable (voltage-fed), expected {p['expected']}; "
+        f"{min(p['voltage_fed_1_per_s']) if p['voltage_fed_1_per_s'] else 0:.3f}.."
+        f"{max(p['voltage_fed_1_per_s']) if p['voltage_fed_1_per_s'] else 0:.3f} 1/s",
+    ]
+    return "\n".join(lines)

@@ -1,0 +1,276 @@
+"""2D heave–pitch rigid multibody model of the vehicle, assembled from a topology file.
+
+Paper section III: rigid car bodies, levitation chassis and magnets, each with heave ``z`` and
+pitch ``θ``; primary (magnet <-> chassis) and secondary (chassis <-> car body) suspensions as
+linear spring-dampers; one concentrated magnet force per half magnet at its FAP.
+
+Kinematics (docs/architecture.md): z positive down, θ positive nose-up, small angles,
+``z_p = z_b − (x_p − x_b) θ``. Generalised coordinates ``q`` (n_dof = 2 n_bodies, ordered
+``[z_0, θ_0, z_1, θ_1, …]`` in body order) are deviations from the levitated equilibrium: all
+magnets at the nominal gap ``s_des`` below the undeformed guideway, every body level. With
+gravity and spring preloads balanced by the equilibrium magnet forces ``F0`` at q = 0
+(:mod:`maglev_vehicle.equilibrium`), the equations of motion are linear:
+
+    M q̈ + D q̇ + K q = C_fapᵀ (F0 − F)
+
+with ``F`` (n_hm,) the magnet forces (>= 0, upward on the magnets). Magnet pole-face positions
+are ``z_fap = s_des + C_fap q`` and ``z_gmu = s_des + C_gmu q``.
+
+Body order: section by section (front to rear); within a section: car body, chassis front to
+rear, magnets front to rear (the bow magnet of the front end section is its first magnet, of
+the rear end section its last). Half magnets are ordered front to rear of the train.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from maglev_vehicle.equilibrium import StaticLoads, body_force_residuals, static_loads
+from maglev_vehicle.topology import VehicleTopology, load_topology
+
+NODE_NAME = "vehicle_node"
+PARAMS_FILE = Path(__file__).resolve().parent / "config" / "vehicle_node.yaml"
+#: parameters of ``vehicle_node.yaml`` that the mechanics reads (others belong to the node)
+MECH_PARAMS = ("vehicle_file", "payload_factor", "nominal_gap_m", "hold_stiffness_n_per_m")
+DEFAULT_HOLD_STIFFNESS_N_PER_M = 1.0e9
+
+
+def read_node_params(path: str | Path | None = None) -> dict:
+    """``vehicle_node``'s ``ros__parameters`` from its YAML (default: the packaged file)."""
+    p = Path(path) if path is not None else PARAMS_FILE
+    try:
+        raw = yaml.safe_load(p.read_text())
+        params = raw[NODE_NAME]["ros__parameters"]
+    except (OSError, KeyError, TypeError, yaml.YAMLError) as exc:
+        raise ValueError(f"{p}: cannot read {NODE_NAME}.ros__parameters ({exc})") from None
+    if not isinstance(params, dict):
+        raise ValueError(f"{p}: {NODE_NAME}.ros__parameters must be a mapping")
+    return dict(params)
+
+
+def _row(body_index: int, x_point: float, x_body: float, n_dof: int) -> np.ndarray:
+    """Kinematic row: z at ``x_point`` of body ``body_index`` = row @ q."""
+    r = np.zeros(n_dof)
+    r[2 * body_index] = 1.0
+    r[2 * body_index + 1] = -(x_point - x_body)
+    return r
+
+
+class VehicleMechanics:
+    """Linear multibody model ``M q̈ + D q̇ + K q = C_fapᵀ (F0 − F)`` (see module docstring).
+
+    Parameters
+    ----------
+    topology : validated topology (:func:`maglev_vehicle.topology.load_topology`)
+    payload_factor : payload mass as a fraction of the empty vehicle mass [-], carried by the
+        car bodies in proportion to their empty masses (inertias scale alike); ``None`` takes the
+        topology's ``default_payload_factor``
+    s_des_m : nominal air gap [m]
+    hold_stiffness_n_per_m : default FAP spring for :meth:`suspension_frequencies_hz` [N/m]
+    """
+
+    def __init__(self, topology: VehicleTopology, payload_factor: float | None = None, s_des_m: float = 0.010,
+                 hold_stiffness_n_per_m: float = DEFAULT_HOLD_STIFFNESS_N_PER_M) -> None:
+        pf = topology.default_payload_factor if payload_factor is None else float(payload_factor)
+        if not (0.0 <= pf <= 2.0):
+            raise ValueError(f"payload_factor = {pf!r}: out of range, allowed [0, 2]")
+        if not (0.001 <= float(s_des_m) <= 0.05):
+            raise ValueError(f"nominal_gap_m = {s_des_m!r}: out of range, allowed [0.001, 0.05] m")
+        if not (float(hold_stiffness_n_per_m) > 0.0):
+            raise ValueError(f"hold_stiffness_n_per_m = {hold_stiffness_n_per_m!r}: must be > 0 N/m")
+        self.topology = topology
+        self.payload_factor = pf
+        self.s_des_m = float(s_des_m)
+        self.hold_stiffness_n_per_m = float(hold_stiffness_n_per_m)
+        self.gravity_m_s2 = topology.gravity_m_s2
+        bodies = topology.bodies
+        self.n_bodies = len(bodies)
+        self.n_dof = 2 * self.n_bodies
+        self.n_hm = topology.n_hm
+        self.n_sections = topology.n_sections
+        self.body_names = [b.name for b in bodies]
+        self.body_kind = [b.kind for b in bodies]
+        self.body_section = np.array([b.section for b in bodies], dtype=int)
+        self.body_x_m = np.array([b.x_m for b in bodies])
+        self.dof_names = [f"{b.name}.{c}" for b in bodies for c in ("z", "theta")]
+        self.length_m = topology.length_m
+
+        # payload on the car bodies, proportional to their empty masses
+        m0 = np.array([b.mass_kg for b in bodies])
+        i0 = np.array([b.pitch_inertia_kg_m2 for b in bodies])
+        is_cb = np.array([k == "carbody" for k in self.body_kind])
+        scale = np.ones(self.n_bodies)
+        scale[is_cb] = 1.0 + pf * topology.empty_mass_kg / m0[is_cb].sum()
+        self.body_mass_kg = m0 * scale
+        self.body_inertia_kg_m2 = i0 * scale
+        self.empty_mass_kg = topology.empty_mass_kg
+        self.total_mass_kg = float(self.body_mass_kg.sum())
+        self.payload_mass_kg = self.total_mass_kg - self.empty_mass_kg
+
+        n = self.n_dof
+        self.M = np.diag(np.column_stack([self.body_mass_kg, self.body_inertia_kg_m2]).ravel())
+        # springs: compression c = g·q with g = row(carried) − row(carrier)
+        G = np.array([_row(s.carried, s.carried_x_m, bodies[s.carried].x_m, n)
+                      - _row(s.carrier, s.carrier_x_m, bodies[s.carrier].x_m, n) for s in topology.springs])
+        self.spring_names = [s.name for s in topology.springs]
+        self.spring_role = [s.role for s in topology.springs]
+        self.spring_k = np.array([s.stiffness_n_per_m for s in topology.springs])
+        self.spring_d = np.array([s.damping_n_s_per_m for s in topology.springs])
+        self.G_spring = G
+        # symmetrised: the products are symmetric up to round-off only
+        K = (G.T * self.spring_k) @ G
+        D = (G.T * self.spring_d) @ G
+        self.K = 0.5 * (K + K.T)
+        self.D = 0.5 * (D + D.T)
+
+        hms = topology.half_magnets
+        self.half_magnet_names = [h.name for h in hms]
+        self.half_magnet_section = np.array([h.section for h in hms], dtype=int)
+        self.half_magnet_kind = [h.kind for h in hms]
+        self.half_magnet_magnet = np.array([h.magnet for h in hms], dtype=int)
+        self.fap_x_m = np.array([h.fap_x_m for h in hms])
+        self.gmu_x_m = np.array([h.gmu_x_m for h in hms])
+        self.C_fap = np.array([_row(h.magnet, h.fap_x_m, bodies[h.magnet].x_m, n) for h in hms])
+        self.C_gmu = np.array([_row(h.magnet, h.gmu_x_m, bodies[h.magnet].x_m, n) for h in hms])
+
+        self.static: StaticLoads = static_loads(topology, self.body_mass_kg)
+        self.F0 = self.static.F0_n
+        self.spring_preload_n = self.static.spring_preload_n
+
+        # M is diagonal (body reference point = centre of mass): the exact inverse is elementwise
+        self._m_inv = 1.0 / np.diag(self.M)
+        self._A_K = self._m_inv[:, None] * self.K
+        self._A_D = self._m_inv[:, None] * self.D
+        self._B = self._m_inv[:, None] * self.C_fap.T
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_params(cls, path: str | Path | None = None, **overrides) -> "VehicleMechanics":
+        """Build from ``config/vehicle_node.yaml`` (node ``vehicle_node``), keys overridable.
+
+        Keys used: ``vehicle_file`` (name in ``config/vehicles/`` or a path), ``payload_factor``,
+        ``nominal_gap_m``, ``hold_stiffness_n_per_m``. Other keys of the file belong to the node.
+        """
+        unknown = sorted(set(overrides) - set(MECH_PARAMS))
+        if unknown:
+            raise ValueError(f"{unknown[0]} = {overrides[unknown[0]]!r}: unknown vehicle parameter "
+                             f"(allowed: {', '.join(MECH_PARAMS)})")
+        p = read_node_params(path)
+        p.update({k: v for k, v in overrides.items() if v is not None})
+        for key in MECH_PARAMS:
+            if key not in p:
+                raise ValueError(f"{PARAMS_FILE if path is None else path}: {NODE_NAME}.{key} missing")
+        vf = p["vehicle_file"]
+        base = Path(path).resolve().parent if path is not None else PARAMS_FILE.parent
+        if not Path(str(vf)).is_absolute() and (base / str(vf)).is_file():
+            vf = base / str(vf)
+        return cls(load_topology(vf), payload_factor=p["payload_factor"], s_des_m=p["nominal_gap_m"],
+                   hold_stiffness_n_per_m=p["hold_stiffness_n_per_m"])
+
+    # ------------------------------------------------------------------ dynamics
+    def accelerations(self, q: np.ndarray, qd: np.ndarray, F: np.ndarray) -> np.ndarray:
+        """q̈ = M⁻¹ (C_fapᵀ (F0 − F) − D q̇ − K q) [m/s², rad/s²], shape (n_dof,)."""
+        return self._B @ (self.F0 - F) - self._A_D @ qd - self._A_K @ q
+
+    def solve_mass(self, f: np.ndarray) -> np.ndarray:
+        """M⁻¹ f for a generalised force f (n_dof,) [N, N m]."""
+        return self._m_inv * f
+
+    def energy(self, q: np.ndarray, qd: np.ndarray) -> float:
+        """Mechanical energy of the deviation, ½ q̇ᵀM q̇ + ½ qᵀK q [J] (gravity balanced by F0)."""
+        return 0.5 * float(qd @ (self.M @ qd) + q @ (self.K @ q))
+
+    def state_matrix(self, D: bool = True) -> np.ndarray:
+        """A (2 n_dof, 2 n_dof) of ẋ = A x, x = [q, q̇], with the magnet forces held at F0."""
+        n = self.n_dof
+        A = np.zeros((2 * n, 2 * n))
+        A[:n, n:] = np.eye(n)
+        A[n:, :n] = -self._A_K
+        A[n:, n:] = -self._A_D if D else 0.0
+        return A
+
+    # ------------------------------------------------------------------ equilibrium
+    def body_force_residuals(self) -> np.ndarray:
+        """(n_bodies, 2) static balance at q = 0: [ΣF_z [N], ΣM_θ [N m]] per body (≈ 0)."""
+        return body_force_residuals(self.topology, self.body_mass_kg, self.static)
+
+    @property
+    def total_weight_n(self) -> float:
+        return self.total_mass_kg * self.gravity_m_s2
+
+    # ------------------------------------------------------------------ guideway interface
+    def fap_positions(self, x_front_m: float) -> np.ndarray:
+        """x of the FAPs [m] (n_hm,) when the train's nose is at ``x_front_m``."""
+        return x_front_m + self.fap_x_m
+
+    def gmu_positions(self, x_front_m: float) -> np.ndarray:
+        """x of the GMUs [m] (n_hm,) when the train's nose is at ``x_front_m``."""
+        return x_front_m + self.gmu_x_m
+
+    # ------------------------------------------------------------------ index helpers
+    def body_indices(self, kind: str) -> np.ndarray:
+        return np.array([i for i, k in enumerate(self.body_kind) if k == kind], dtype=int)
+
+    def carbody_heave_dof(self, section: int) -> int:
+        """DOF index of the car-body heave of ``section``."""
+        for i, (k, s) in enumerate(zip(self.body_kind, self.body_section)):
+            if k == "carbody" and s == section:
+                return 2 * i
+        raise ValueError(f"section = {section!r}: out of range, allowed [0, {self.n_sections - 1}]")
+
+    def carbody_heave_dofs(self) -> np.ndarray:
+        return 2 * self.body_indices("carbody")
+
+    def section_mass_kg(self, section: int) -> float:
+        """Mass of all bodies of ``section`` incl. payload [kg]."""
+        if not 0 <= section < self.n_sections:
+            raise ValueError(f"section = {section!r}: out of range, allowed [0, {self.n_sections - 1}]")
+        return float(self.body_mass_kg[self.body_section == section].sum())
+
+    def body_counts(self) -> dict:
+        return {k: int(sum(1 for b in self.body_kind if b == k)) for k in ("carbody", "chassis", "magnet")}
+
+    # ------------------------------------------------------------------ modal analysis
+    def held_stiffness(self, k_hold_N_per_m: float | None = None) -> np.ndarray:
+        """K + C_fapᵀ k_hold C_fap: every FAP held at its nominal gap by a spring [N/m]."""
+        k = self.hold_stiffness_n_per_m if k_hold_N_per_m is None else float(k_hold_N_per_m)
+        return self.K + k * (self.C_fap.T @ self.C_fap)
+
+    def suspension_modes(self, k_hold_N_per_m: float | None = None):
+        """Undamped modes with the FAPs held by springs of ``k_hold`` each.
+
+        Returns
+        -------
+        freq_hz : (n_dof,) ascending eigenfrequencies [Hz]
+        shapes : (n_dof, n_dof) mass-normalised mode shapes (columns)
+        kinetic_share : (n_dof, 3) share of each mode's kinetic energy in car bodies, chassis,
+            magnets (rows sum to 1)
+        """
+        from scipy.linalg import eigh
+
+        lam, V = eigh(self.held_stiffness(k_hold_N_per_m), self.M)
+        freq = np.sqrt(np.clip(lam, 0.0, None)) / (2 * np.pi)
+        ke = (V * (self.M @ V))  # (n_dof, n_modes): per-DOF kinetic energy share (columns sum 1)
+        kinds = np.repeat(np.array(self.body_kind), 2)
+        share = np.column_stack([ke[kinds == k].sum(axis=0) for k in ("carbody", "chassis", "magnet")])
+        return freq, V, share
+
+    def suspension_frequencies_hz(self, k_hold_N_per_m: float | None = None) -> np.ndarray:
+        """Eigenfrequencies [Hz] (n_dof,) with every FAP held by a spring of ``k_hold`` [N/m]."""
+        return self.suspension_modes(k_hold_N_per_m)[0]
+
+    def classify_modes(self, k_hold_N_per_m: float | None = None) -> list[dict]:
+        """Modes with a label: dominant body kind (kinetic energy) and heave/pitch character."""
+        freq, V, share = self.suspension_modes(k_hold_N_per_m)
+        names = ("carbody", "chassis", "magnet")
+        out = []
+        for j in range(self.n_dof):
+            dom = int(np.argmax(share[j]))
+            idx = np.array([i for i, k in enumerate(self.body_kind) if k == names[dom]])
+            kz = float(np.sum(V[2 * idx, j] ** 2 * np.diag(self.M)[2 * idx]))
+            kt = float(np.sum(V[2 * idx + 1, j] ** 2 * np.diag(self.M)[2 * idx + 1]))
+            out.append(dict(freq_hz=float(freq[j]), body=names[dom], motion="heave" if kz >= kt else "pitch",
+                            energy_share={n: float(s) for n, s in zip(names, share[j])}))
+        return out

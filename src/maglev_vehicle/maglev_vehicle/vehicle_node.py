@@ -1,0 +1,100 @@
+"""vehicle_node: vehicle mechanics + magnets on the bus (thin wiring, no physics here).
+
+Phases of step k:
+  output  (/guideway/nodal_state, /guideway/beam_ring @ k) -> gaps, motion, currents, forces, rail, state
+  advance (/control/group<g>/voltage @ k for every group)  -> vehicle and magnets to t_{k+1}
+"""
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+
+from maglev_sim import msgs, topics as T
+from maglev_sim.bus.base import QOS_LOCKSTEP
+from maglev_sim.runtime import LockstepNode, Phase, check_finite
+
+NODE_NAME = "vehicle_node"
+
+
+class VehicleNode:
+    def __init__(self, bus, sc, h_s: float, n_steps: int, models=None) -> None:
+        from maglev_sim import bringup
+        from maglev_sim.runtime import h_ns_of
+        from maglev_vehicle.subsystem import VehicleSubsystem
+
+        if models is None:
+            mech, magnets = bringup.build_vehicle(sc)
+            gw_params = bringup.build_guideway(sc, mech.length_m)[1]
+            groups = bringup.build_groups(sc, mech)
+        else:
+            mech, magnets, gw_params, groups = models.mech, models.magnets, models.guideway, models.groups
+        self.mech = mech
+        self.groups = [np.asarray(g, dtype=np.int64) for g in groups]
+        loads = [(s.section, s.fraction, s.t_s) for s in sc.section_loads]
+        self.sub = VehicleSubsystem(mech, magnets, sc.speed_m_s, h_s, substeps=sc.vehicle_substeps or 1,
+                                    x_front0_m=sc.x_front_start_m, initial_gap_offset_m=sc.initial_gap_offset_m,
+                                    section_loads=loads)
+        self.h_ns = h_ns_of(h_s)
+        self.span = float(gw_params.beam.params.span_m)
+        self.n_el = int(gw_params.beam.params.n_elements)
+        self.rigid = sc.guideway == "rigid"
+        self.hm = list(mech.half_magnet_names)
+        self.state_names = list(mech.dof_names) + ["x_front"]
+        n_slots = len(gw_params.beam_ids)
+        vtopics = [T.t_voltage(g) for g in range(len(self.groups))]
+        subs = {T.T_NODAL: T.codec(T.T_NODAL, T.nodal_names(n_slots, self.n_el + 1)),
+                T.T_RING: T.codec(T.T_RING, T.slot_names(n_slots))}
+        subs.update({t: T.codec(t, [self.hm[i] for i in self.groups[g]]) for g, t in enumerate(vtopics)})
+        validators = {T.T_NODAL: check_finite(T.T_NODAL, ("position", "velocity")),
+                      T.T_RING: check_finite(T.T_RING, ("position",))}
+        validators.update({t: check_finite(t, ("position",)) for t in vtopics})
+        self.vtopics = vtopics
+        self.ls = LockstepNode(bus, NODE_NAME, self.h_ns, n_steps, subs,
+                               [Phase("output", (T.T_NODAL, T.T_RING), self._output),
+                                Phase("advance", tuple(vtopics), self._advance)], validators)
+        node = self.ls.node
+        out_topics = (T.T_GAP_GMU, T.T_MOTION_GMU, T.T_CURRENT, T.T_FORCE, T.T_GAP_FAP, T.T_MOTION_FAP,
+                      T.T_RAIL_GMU, T.T_RAIL_FAP, T.T_STATE, T.T_FLUX)
+        self.pubs = {t: node.create_publisher(t, msgs.JOINT_STATE, QOS_LOCKSTEP) for t in out_topics}
+        self.codecs = {t: T.codec(t, self.state_names if t == T.T_STATE else self.hm) for t in out_topics}
+
+    def _output(self, k: int, inputs) -> None:
+        st = T.decode_guideway_state(inputs[T.T_NODAL], inputs[T.T_RING], self.span, self.n_el, self.rigid)
+        vo = self.sub.output(k, st)
+        t = k * self.h_ns
+        n = len(self.hm)
+        w_g = vo.z_gmu_m - vo.gap_gmu_m
+        w_f = vo.z_fap_m - vo.gap_fap_m
+        zd_g = self.mech.C_gmu @ vo.qd
+        values = {
+            T.T_GAP_GMU: (vo.gap_gmu_m, vo.gap_rate_gmu_m_s),
+            T.T_MOTION_GMU: (vo.z_gmu_m, zd_g, vo.zdd_gmu_m_s2),
+            T.T_CURRENT: (vo.current_a,),
+            T.T_FORCE: (vo.x_fap_m, np.full(n, vo.speed_m_s), vo.force_n),
+            T.T_GAP_FAP: (vo.gap_fap_m, vo.gap_rate_fap_m_s),
+            T.T_MOTION_FAP: (vo.z_fap_m, vo.zd_fap_m_s),
+            T.T_RAIL_GMU: (w_g, vo.x_gmu_m),
+            T.T_RAIL_FAP: (w_f, vo.zd_fap_m_s - vo.gap_rate_fap_m_s),
+            T.T_STATE: (np.append(vo.q, vo.x_front_m), np.append(vo.qd, vo.speed_m_s), np.append(vo.qdd, 0.0)),
+            T.T_FLUX: (vo.flux,),
+        }
+        for topic, arrays in values.items():
+            self.pubs[topic].publish_cdr(self.codecs[topic].encode(t, *arrays))
+        self.last_outputs = vo
+
+    def _advance(self, k: int, inputs) -> None:
+        u = np.empty(len(self.hm))
+        for g, t in enumerate(self.vtopics):
+            u[self.groups[g]] = inputs[t].position
+        self.sub.advance(k, u)
+
+
+def main(argv: list[str] | None = None) -> int:
+    from maglev_sim.node_main import run_node
+
+    return run_node(NODE_NAME, lambda bus, sc, h, n, args: VehicleNode(bus, sc, h, n), argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

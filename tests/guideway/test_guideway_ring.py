@@ -1,0 +1,147 @@
+"""Moving system boundaries, eq. (6)-(7): ring bookkeeping, recycling, slot independence."""
+import numpy as np
+import pytest
+
+from maglev_guideway.beam import Beam
+from maglev_guideway.guideway import Guideway, n_required
+from maglev_guideway.params import GuidewayParams
+
+
+@pytest.fixture(scope="module")
+def beam():
+    return Beam(GuidewayParams.from_yaml())
+
+
+def _state_signature(gw):
+    return (gw.n_states, gw.nbytes, gw.q.shape, gw.qd.shape, gw.beam_ids.shape, len(gw._disc))
+
+
+def test_n_required_eq_6_7():
+    assert n_required(78.0, 24.768) == 4 + 1 + 2
+    assert n_required(0.0, 24.768) == 3
+    assert n_required(2 * 24.768, 24.768) == 2 + 1 + 2
+    with pytest.raises(ValueError, match="train_length_m"):
+        n_required(-1.0, 24.768)
+
+
+def test_force_train_crosses_200_beams(beam):
+    L = beam.L
+    offsets = -7.8 * np.arange(10)  # 10 forces over 70.2 m
+    gw = Guideway.for_train(beam, -offsets[-1], first_beam=-3)
+    assert gw.n_beams == n_required(70.2, L)
+    gw.discretisation(2e-3)  # the step-size cache is part of the constant footprint
+    sig0 = _state_signature(gw)
+    v, h = 600 / 3.6, 2e-3
+    F = np.full(offsets.size, 4e4)
+    n_steps = int((200 * L - offsets[-1]) / (v * h)) + 1
+    recycled, checked_nonzero = [], 0
+    for k in range(n_steps):
+        x0 = v * h * k + offsets
+        before = {int(b): (gw.q[s].copy()) for s, b in enumerate(gw.beam_ids)}
+        pairs = gw.update_boundaries(x0[-1])
+        for old, new in pairs:
+            s = gw.slot_of(new)
+            assert s is not None and gw.beam_ids[s] == new
+            assert not np.any(gw.q[s]) and not np.any(gw.qd[s])  # plane and at rest
+            if np.abs(before[old]).max() > 0:
+                checked_nonzero += 1  # the beam was vibrating when it was recycled
+            w, wx, wt = gw.rail(np.linspace(new * L, (new + 1) * L, 9, endpoint=False))
+            assert not np.any(w) and not np.any(wx) and not np.any(wt)
+        recycled += pairs
+        gw.step(h, x0, x0 + v * h, F)
+        if k % 97 == 0:
+            lo, hi = gw.beam_range
+            assert sorted(gw.beam_ids.tolist()) == list(range(lo, hi + 1))
+            pillars = np.arange(lo, hi + 2) * L
+            w, _, _ = gw.rail(pillars)
+            w_in, _, _ = gw.rail(pillars[:-1] + 0.5 * L)
+            assert np.all(w == 0.0)  # rigid pillars: exactly zero at every pillar b L
+            # just left of each pillar the deflection tends to zero continuously
+            w_left, _, _ = gw.rail(pillars[1:-1] - 1e-6)
+            assert np.all(np.abs(w_left) <= 1e-5 * max(np.abs(w_in).max(), 1e-12))
+            if k > 1000:
+                assert np.abs(w_in).max() > 1e-4  # loaded beams do deflect
+        assert _state_signature(gw) == sig0
+    print(f"\nring of {gw.n_beams} beams, {gw.n_states} states, {gw.nbytes} bytes; "
+          f"{len(recycled)} recycles over {n_steps} steps, front at {(v * h * n_steps) / L:.1f} L")
+    assert gw.beam_range[0] >= 196
+    assert len(recycled) >= 196 and checked_nonzero >= 190
+    assert [o for o, _ in recycled] == list(range(-3, -3 + len(recycled)))
+
+
+def test_response_independent_of_ring_slot(beam):
+    """Two rings of different size and start: every beam held by both has identical modal state."""
+    L = beam.L
+    offsets = -np.array([0.0, 3.1, 9.3, 20.0, 31.0])
+    F = np.array([3e4, 5e4, 4e4, 6e4, 2e4])
+    a = Guideway.for_train(beam, 31.0, first_beam=-2)
+    b = Guideway(beam, n_required(31.0, L) + 3, first_beam=-4, extra_behind=1)
+    v, h = 450 / 3.6, 1e-3
+    differ = 0
+    for k in range(int(12 * L / (v * h))):
+        x0 = v * h * k + offsets
+        a.update_boundaries(x0[-1])
+        b.update_boundaries(x0[-1])
+        a.step(h, x0, x0 + v * h, F)
+        b.step(h, x0, x0 + v * h, F)
+        common = np.intersect1d(a.beam_ids, b.beam_ids)
+        sa = np.array([a.slot_of(i) for i in common])
+        sb = np.array([b.slot_of(i) for i in common])
+        differ += int(np.any(sa != sb))
+        assert np.allclose(a.q[sa], b.q[sb], rtol=1e-12, atol=1e-18)
+        assert np.allclose(a.qd[sa], b.qd[sb], rtol=1e-12, atol=1e-16)
+        x = np.linspace(x0[-1], x0[0] + 10.0, 41)
+        assert np.allclose(a.rail(x)[0], b.rail(x)[0], rtol=1e-12, atol=1e-18)
+    assert differ > 100  # the beams really sat in different slots
+
+
+def test_rail_ahead_behind_and_consistency(beam):
+    L = beam.L
+    gw = Guideway(beam, 4, first_beam=2)
+    x = np.array([2.3 * L, 3.7 * L])
+    for _ in range(50):
+        gw.step(1e-3, x, x, [1e5, 2e5])
+    # ahead of the ring: plane and at rest
+    assert gw.rail([6.5 * L])[0][0] == 0.0 and gw.midspan_deflection(9) == 0.0
+    assert gw.midspan_deflection(1) is None
+    with pytest.raises(ValueError, match="behind the ring"):
+        gw.rail([1.9 * L])
+    with pytest.raises(ValueError, match="ahead of the ring"):
+        gw.step(1e-3, [6.1 * L], [6.1 * L], [1.0])
+    # nodal coordinates agree with the interpolation at the nodes, phi = -dw/dx
+    nod = gw.nodal_coordinates()
+    for s, b in enumerate(gw.beam_ids):
+        xn = b * L + np.linspace(0, L, beam.n_nodes)
+        xn[-1] = np.nextafter(xn[-1], -np.inf)  # the pillar belongs to the next beam
+        w, wx, _ = gw.rail(xn)
+        assert np.allclose(w, nod[s, :, 0], atol=1e-15)
+        assert np.allclose(-wx[:-1], nod[s, :-1, 1], rtol=1e-9, atol=1e-15)
+    ns = gw.nodal_state()
+    assert ns.shape == (4, beam.n_nodes, 4) and np.array_equal(ns[..., :2], nod)
+    xs = gw.beam_ids[0] * L + np.array([0.1, 0.37, 0.8]) * L
+    assert np.allclose(beam.interpolate(ns[0, :, 2:], xs - gw.beam_ids[0] * L)[0], gw.rail(xs)[2], rtol=1e-12)
+    assert np.abs(ns[..., 2]).max() > 0
+    assert gw.midspan_deflection(2) == pytest.approx(gw.rail([2.5 * L])[0][0], rel=1e-12)
+    # nodal loads per slot equal the single-beam loads
+    p = gw.nodal_loads(x, [1e5, 2e5])
+    s2 = gw.slot_of(2)
+    assert np.allclose(p[s2], beam.nodal_loads([0.3 * L], [1e5]))
+    assert np.allclose(p.sum(axis=(0, 1))[0], 3e5)
+
+
+def test_boundary_force_belongs_to_exactly_one_beam(beam):
+    L = beam.L
+    gw = Guideway(beam, 3, first_beam=0)
+    p = gw.nodal_loads([L], [1.0])
+    s0, s1 = gw.slot_of(0), gw.slot_of(1)
+    assert p[s0].sum() == 0.0
+    assert p[s1, 0, 0] == 1.0 and p[s1, 1:, :].sum() == 0.0
+
+
+def test_far_jump_recycles_whole_ring(beam):
+    gw = Guideway(beam, 5, first_beam=0)
+    gw.q[:] = 1.0
+    pairs = gw.update_boundaries(100 * beam.L + 1.0)
+    assert len(pairs) == 5 and gw.beam_range == (100, 104)
+    assert not np.any(gw.q)
+    assert gw.update_boundaries(50.0) == []  # never moves backwards
