@@ -2,9 +2,11 @@
 from __future__ import annotations
 
 import os
+import queue
 import socket
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -40,18 +42,29 @@ class Proc:
             [sys.executable, str(HERE / "pub_proc.py"), *args],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
         )
+        self.lines: queue.Queue = queue.Queue()
+        # readline blocks without a timeout: read on a thread, wait on a queue
+        threading.Thread(target=self._pump, daemon=True).start()
+
+    def _pump(self) -> None:
+        for line in self.p.stdout:
+            self.lines.put(line.strip())
+        self.lines.put(None)
 
     def wait_line(self, text: str, timeout_s: float) -> float:
-        """Block until a stdout line equals ``text``; returns the monotonic time it was read."""
+        """Wait until a stdout line equals ``text``; returns the monotonic time it was read."""
         deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            line = self.p.stdout.readline()
-            if line.strip() == text:
+        while True:
+            try:
+                line = self.lines.get(timeout=max(0.0, deadline - time.monotonic()))
+            except queue.Empty:
+                break
+            if line == text:
                 return time.monotonic()
-            if line == "" and self.p.poll() is not None:
+            if line is None:
                 break
         self.kill()
-        raise AssertionError(f"helper did not print {text!r}; stderr: {self.p.stderr.read()[-2000:]}")
+        raise AssertionError(f"helper did not print {text!r} within {timeout_s} s; stderr: {self.p.stderr.read()[-2000:]}")
 
     def kill(self) -> None:
         if self.p.poll() is None:

@@ -62,7 +62,7 @@ def test_solver_failure_uses_saturated_lqr_fallback_and_counts():
 
 def test_infeasible_qp_is_a_counted_failure():
     # a current floor far above anything reachable within the horizon: primal infeasible
-    p, model, pl = _group_setup(2, current_min_a=500.0)
+    p, model, pl = _group_setup(2, current_min_a=500.0, current_max_a=1.0e9)
     g = MPCGroup(p, model, S_NOM)
     g.reset(pl.gap(), pl.current())
     for _ in range(3):

@@ -10,9 +10,13 @@ from maglev_control.params import MPCParams
 from control_plant import G, MASS, S_NOM, U_MAX, PointMassMagnets, linear_model, simulate
 
 
+#: the stiff point-mass design (the vehicle's defaults are softer: see controller_node.yaml)
+POINT_MASS_WEIGHTS = dict(q_gap=1.0e8, q_gap_rate=3.0e3)
+
+
 def test_design_bandwidth_and_damping_on_point_mass():
-    """Default weights: LQR gap loop with ~20-40 Hz bandwidth and well-damped poles."""
-    p = MPCParams.from_yaml()
+    """Point-mass weights: LQR gap loop with ~20-40 Hz bandwidth and well-damped poles."""
+    p = MPCParams.from_yaml(**POINT_MASS_WEIGHTS)
     g = MPCGroup(p, linear_model(), S_NOM)
     z = g.closed_loop_poles()[0]
     sc = np.log(z) / p.Ts_s

@@ -39,7 +39,7 @@ def test_first_move_equals_lqr(mode, horizon):
     s_des = np.array([S_NOM, S_NOM + 2e-6, S_NOM - 1e-6])  # also a non-zero set-point offset
     g = MPCGroup(p, model, s_des)
     dm = g.dm
-    K_ref = _reference_lqr(dm.A[0], dm.B[0], np.diag([p.q_gap, p.q_gap_rate, p.q_current, 0.0, 0.0]), p.r_voltage)
+    K_ref = _reference_lqr(dm.A[0], dm.B[0], np.diag([p.q_gap, p.q_gap_rate, p.q_current]), p.r_voltage)
     np.testing.assert_allclose(g.lqr_gain(), np.tile(K_ref, (3, 1)), rtol=1e-9)
     rng = np.random.default_rng(1)
     g.reset(S_NOM + 1e-6 * rng.standard_normal(3), model.i0 + 0.05 * rng.standard_normal(3))

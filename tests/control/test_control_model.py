@@ -27,7 +27,7 @@ def test_zoh_discretisation_matches_integrated_linear_ode():
     Ts = 1e-3
     dm = m.discretize(Ts)
     A, B, E = (a[0] for a in m.continuous())
-    x0, du, d = np.array([1e-4, -2e-3, 0.3, 0.0, 0.0]), 17.0, 0.8
+    x0, du, d = np.array([1e-4, -2e-3, 0.3]), 17.0, 0.8
     sol = solve_ivp(lambda t, x: A @ x + B * du + E * d, (0, Ts), x0, rtol=1e-12, atol=1e-15)
     x1 = dm.A[0] @ x0 + dm.B[0] * du + dm.E[0] * d
     np.testing.assert_allclose(x1, sol.y[:, -1], rtol=1e-8, atol=1e-14)

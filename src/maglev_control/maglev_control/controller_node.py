@@ -38,7 +38,7 @@ class ControllerNode:
         idx = np.asarray(groups[group], dtype=np.int64)
         mpc = bringup.build_mpc_group(sc, mech, magnets, mpc_params, idx, h_s)
         mpc.reset()
-        self.sub = ControllerSubsystem(group, idx, mpc)
+        self.sub = ControllerSubsystem(group, idx, mpc, bringup.control_every(mpc_params, h_s))
         self.h_ns = h_ns_of(h_s)
         hm = list(mech.half_magnet_names)
         self.names = [hm[i] for i in idx]
@@ -47,9 +47,14 @@ class ControllerNode:
                T.T_MOTION_GMU: check_finite(T.T_MOTION_GMU, ("position", "effort")),
                T.T_CURRENT: check_finite(T.T_CURRENT, ("position",))}
         self.ls = LockstepNode(bus, node_name(group), self.h_ns, n_steps, {t: T.codec(t, hm) for t in ins},
-                               [Phase("control", ins, self._control)], val)
+                               [Phase("control", ins, self._control)], val, diag_extra=self._stats)
         self.pub = self.ls.node.create_publisher(T.t_voltage(group), msgs.JOINT_STATE, QOS_LOCKSTEP)
         self.codec = T.codec(T.t_voltage(group), self.names)
+        self.ls.declare_ready()
+
+    def _stats(self) -> dict:
+        """The MPC's counters (QP solves, failures, solver time) for /diagnostics."""
+        return {f"mpc_{k}": v for k, v in self.sub.mpc.stats.items()}
 
     def _control(self, k: int, inputs) -> None:
         co = self.sub.output(k, np.asarray(inputs[T.T_GAP_GMU].position),

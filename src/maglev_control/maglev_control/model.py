@@ -3,19 +3,17 @@
 Per half magnet, deviations from the operating point (s0, i0, u0), z positive downward,
 air gap s = z_magnet - w_rail (docs/architecture.md):
 
-    state  x = [ds, ds_dot, di, r, r_dot]   (gap [m], gap rate [m/s], coil current [A],
-                                             chassis attachment point displacement [m] and rate)
+    state  x = [ds, ds_dot, di]   (gap [m], gap rate [m/s], coil current [A])
     input  du                     (coil voltage [V])
     disturbance d                 (acceleration [m/s^2] on the gap equation, integrating)
 
-    m   ds_ddot = -(F_s ds + F_i di) - k_p (ds - r) - c_p (ds_dot - r_dot) + m d
-    m_a r_ddot  = -k_p (r - ds) - c_p (r_dot - ds_dot) - k_a r - c_a r_dot
+    ds_ddot     = -(F_s ds + F_i di) / m + d
     L_d di_dot  = du - R di - psi_s ds_dot
 
-The chassis attachment point (effective mass m_a on the primary spring k_p, c_p, supported by
-the air springs k_a, c_a) lets the controller see the lightly damped chassis modes it would
-otherwise drive through its integral action; with k_p = c_p = 0 (the default) the extra states
-are decoupled and the model is the plain magnet on a rigid rail.
+F_s may include the primary suspension's stiffness (the magnet's share of its body on the
+primary springs, chassis held fixed: maglev_sim.bringup.design_model); the chassis motion then
+enters through the disturbance d.  (A two-mass model with the chassis point as extra states was
+tried and gave a worse closed loop: a local chassis-point mass cannot represent chassis pitch.)
 
 with F_s = dF/ds|_i < 0 (force grows as the gap closes), F_i = dF/di|_s > 0, L_d = dpsi/di,
 psi_s = dpsi/ds and m the effective mass carried by the half magnet (F0/g). The magnet force acts
@@ -28,8 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-NX = 5  #: states per half magnet
-IDX_GAP, IDX_RATE, IDX_CURRENT, IDX_CHASSIS, IDX_CHASSIS_RATE = 0, 1, 2, 3, 4
+NX = 3  #: states per half magnet
+IDX_GAP, IDX_RATE, IDX_CURRENT = 0, 1, 2
 
 
 @dataclass(frozen=True)
@@ -65,8 +63,6 @@ class HalfMagnetLinearModel:
     R : coil resistance [Ohm] (>= 0)
     s0 : operating-point gap [m]; i0 : operating-point current [A]; u0 : operating-point voltage [V]
     u_max : chopper voltage bound, |u| <= u_max [V]
-    k_p, c_p : primary suspension at the half magnet [N/m, N s/m] (0: chassis decoupled)
-    m_a, k_a, c_a : chassis attachment point: effective mass [kg], air-spring support [N/m, N s/m]
     """
 
     m: np.ndarray
@@ -79,17 +75,11 @@ class HalfMagnetLinearModel:
     i0: np.ndarray
     u0: np.ndarray
     u_max: np.ndarray
-    k_p: np.ndarray = 0.0
-    c_p: np.ndarray = 0.0
-    m_a: np.ndarray = 1.0
-    k_a: np.ndarray = 1.0
-    c_a: np.ndarray = 2.0
 
-    _FIELDS = ("m", "F_s", "F_i", "L_d", "psi_s", "R", "s0", "i0", "u0", "u_max", "k_p", "c_p", "m_a", "k_a", "c_a")
+    _FIELDS = ("m", "F_s", "F_i", "L_d", "psi_s", "R", "s0", "i0", "u0", "u_max")
     _CHECKS = {  # field: (lower bound, strict)
         "m": (0.0, True), "F_i": (0.0, True), "L_d": (0.0, True), "R": (0.0, False),
         "s0": (0.0, True), "i0": (0.0, False), "u_max": (0.0, True),
-        "k_p": (0.0, False), "c_p": (0.0, False), "m_a": (0.0, True), "k_a": (0.0, False), "c_a": (0.0, False),
     }
 
     def __post_init__(self) -> None:
@@ -146,18 +136,10 @@ class HalfMagnetLinearModel:
         n = self.n
         A = np.zeros((n, NX, NX))
         A[:, 0, 1] = 1.0
-        A[:, 1, 0] = -(self.F_s + self.k_p) / self.m
-        A[:, 1, 1] = -self.c_p / self.m
+        A[:, 1, 0] = -self.F_s / self.m
         A[:, 1, 2] = -self.F_i / self.m
-        A[:, 1, 3] = self.k_p / self.m
-        A[:, 1, 4] = self.c_p / self.m
         A[:, 2, 1] = -self.psi_s / self.L_d
         A[:, 2, 2] = -self.R / self.L_d
-        A[:, 3, 4] = 1.0
-        A[:, 4, 0] = self.k_p / self.m_a
-        A[:, 4, 1] = self.c_p / self.m_a
-        A[:, 4, 3] = -(self.k_p + self.k_a) / self.m_a
-        A[:, 4, 4] = -(self.c_p + self.c_a) / self.m_a
         B = np.zeros((n, NX))
         B[:, 2] = 1.0 / self.L_d
         E = np.zeros((n, NX))

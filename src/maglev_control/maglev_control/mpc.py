@@ -73,6 +73,11 @@ class CondensedQP:
     K_N: np.ndarray
     K: np.ndarray
     P: np.ndarray
+    #: (n, N, NX): e_{k+1} response to a disturbance mismatch δ held over the horizon
+    Lam: np.ndarray = None
+    #: (n, N): cost gradient per unit δ; V* = -K_N e0 - K_Nd δ
+    F_d: np.ndarray = None
+    K_Nd: np.ndarray = None
 
 
 def condense(dm: DiscreteModel, Q: np.ndarray, R: float, N: int) -> CondensedQP:
@@ -105,7 +110,17 @@ def condense(dm: DiscreteModel, Q: np.ndarray, R: float, N: int) -> CondensedQP:
     F = np.einsum("nmkj,nkjl->nml", GW, Phi)
     H = 0.5 * (H + np.swapaxes(H, 1, 2))
     K_N = np.linalg.solve(H, F)
-    return CondensedQP(Phi=Phi, Gamma=Gamma, H=H, F=F, K_N=K_N, K=K, P=P)
+    # a constant disturbance mismatch δ (estimate minus the slowly filtered one the target uses)
+    Lam = np.empty((n, N, NX))
+    acc = np.zeros((n, NX))
+    Akj = dm.E.copy()
+    for k in range(N):
+        acc = acc + Akj
+        Lam[:, k] = acc
+        Akj = np.einsum("nij,nj->ni", dm.A, Akj)
+    F_d = np.einsum("nmkj,nkj->nm", GW, Lam)
+    K_Nd = np.linalg.solve(H, F_d[..., None])[..., 0]
+    return CondensedQP(Phi=Phi, Gamma=Gamma, H=H, F=F, K_N=K_N, K=K, P=P, Lam=Lam, F_d=F_d, K_Nd=K_Nd)
 
 
 def target_maps(dm: DiscreteModel) -> tuple[np.ndarray, np.ndarray]:
@@ -145,13 +160,12 @@ class MPCGroup:
         if not np.all((self.s_des > 0) & np.isfinite(self.s_des)):
             raise ValueError(f"s_des_m: {s_des_m!r} is out of range; allowed range (0, inf)")
         self.dm = model.discretize(params.Ts_s)
-        self.Q = np.diag([params.q_gap, params.q_gap_rate, params.q_current, 0.0, 0.0])
+        self.Q = np.diag([params.q_gap, params.q_gap_rate, params.q_current])
         self.qp = condense(self.dm, self.Q, params.r_voltage, N)
         self.observer = KalmanObserver(self.dm, ObserverNoise(
             params.obs_sigma_gap_m, params.obs_sigma_current_a, params.obs_sigma_accel_mps2,
             params.obs_proc_sigma_gap_rate_mps, params.obs_proc_sigma_current_a,
-            params.obs_proc_sigma_disturbance_mps2, params.obs_proc_sigma_chassis_rate_mps),
-            params.obs_use_acceleration)
+            params.obs_proc_sigma_disturbance_mps2), params.obs_use_acceleration)
         T_d, T_r = target_maps(self.dm)
         r = self.s_des - model.s0
         self._T_d = T_d                       # (n, 4): per unit d
@@ -178,7 +192,8 @@ class MPCGroup:
         rows = [np.broadcast_to(np.eye(N), (n, N, N)), self.qp.Gamma[:, :, IDX_CURRENT, :]]
         lo = [np.broadcast_to(-m.u_max[:, None], (n, N)),
               np.full((n, N), p.current_min_a)]
-        hi = [np.broadcast_to(m.u_max[:, None], (n, N)), np.full((n, N), np.inf)]
+        hi = [np.broadcast_to(m.u_max[:, None], (n, N)),
+              np.full((n, N), np.inf if p.current_max_a >= 1e9 else p.current_max_a)]
         if p.gap_window_enable:
             rows.append(self.qp.Gamma[:, :, IDX_GAP, :])
             lo.append(np.full((n, N), p.gap_min_m))
@@ -209,7 +224,7 @@ class MPCGroup:
 
     # ---------------------------------------------------------------- public API
     def lqr_gain(self) -> np.ndarray:
-        """LQR gains (n, NX): du - u_s = -K (x - x_s), x = [ds, ds_dot, di, r, r_dot] (SI units)."""
+        """LQR gains (n, NX): du - u_s = -K (x - x_s), x = [ds, ds_dot, di] (SI units)."""
         return self.qp.K.copy()
 
     def target(self, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -263,15 +278,18 @@ class MPCGroup:
         self.d_target += self._alpha_d * (xa[:, IDX_DIST] - self.d_target)
         x_s, u_s = self.target(self.d_target)
         e0 = xa[:, :NX] - x_s
-        V_star = -np.einsum("nki,ni->nk", self.qp.K_N, e0)  # = the LQR sequence
-        lo, hi = self._bounds(e0, x_s, u_s)
+        # the plant keeps the fast estimate d over the horizon; the target follows it slowly
+        delta = xa[:, IDX_DIST] - self.d_target
+        # = the LQR sequence when delta = 0 (no target filter)
+        V_star = -np.einsum("nki,ni->nk", self.qp.K_N, e0) - self.qp.K_Nd * delta[:, None]
+        lo, hi = self._bounds(e0, x_s, u_s, delta)
         z = np.einsum("nck,nk->nc", self.Ac, V_star)
         feasible = np.all((z >= lo) & (z <= hi), axis=1)
         if self.params.qp_mode == "auto" and feasible.all():
             V = V_star
             self.stats["unconstrained_steps"] += 1
         else:
-            V = self._solve_qp(e0, lo, hi, V_star, feasible)
+            V = self._solve_qp(e0, lo, hi, V_star, feasible, delta)
         du = u_s + V[:, 0]
         u = np.clip(m.u0 + du, -m.u_max, m.u_max)
         self.observer.predict(u - m.u0)
@@ -281,21 +299,28 @@ class MPCGroup:
         return u
 
     # ---------------------------------------------------------------- internals
-    def _bounds(self, e0, x_s, u_s):
+    def _bounds(self, e0, x_s, u_s, delta=None):
         """Bounds (n, nc) on Ac V for the current state: absolute bounds minus the free response."""
         m, N = self.model, self.N
         free_i = np.einsum("nki,ni->nk", self.qp.Phi[:, :, IDX_CURRENT, :], e0)
+        if delta is not None:
+            free_i = free_i + self.qp.Lam[:, :, IDX_CURRENT] * delta[:, None]
         off = [np.broadcast_to((m.u0 + u_s)[:, None], (self.n, N)),
                (m.i0 + x_s[:, IDX_CURRENT])[:, None] + free_i]
         if self.params.gap_window_enable:
             free_s = np.einsum("nki,ni->nk", self.qp.Phi[:, :, IDX_GAP, :], e0)
+            if delta is not None:
+                free_s = free_s + self.qp.Lam[:, :, IDX_GAP] * delta[:, None]
             off.append((m.s0 + x_s[:, IDX_GAP])[:, None] + free_s)
         off = np.concatenate(off, axis=1)
         return self.c_lo - off, self.c_hi - off
 
-    def _solve_qp(self, e0, lo, hi, V_star, feasible) -> np.ndarray:
+    def _solve_qp(self, e0, lo, hi, V_star, feasible, delta=None) -> np.ndarray:
         """Solve the group's block-diagonal QP; on failure return the (saturated) LQR sequence."""
-        q = (np.einsum("nki,ni->nk", self.qp.F, e0) * self._scale[:, None]).ravel()
+        grad = np.einsum("nki,ni->nk", self.qp.F, e0)
+        if delta is not None:
+            grad = grad + self.qp.F_d * delta[:, None]
+        q = (grad * self._scale[:, None]).ravel()
         s = self._solver
         s.update(q=q, l=lo.ravel(), u=hi.ravel())
         # With every V* feasible (qp_mode 'always') the optimum has no active set, so polishing

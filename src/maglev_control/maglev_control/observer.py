@@ -43,7 +43,6 @@ class ObserverNoise:
     proc_sigma_gap_rate_mps: float
     proc_sigma_current_a: float
     proc_sigma_disturbance_mps2: float
-    proc_sigma_chassis_rate_mps: float = 1.0e-4
 
 
 def augmented_matrices(dm: DiscreteModel, use_acceleration: bool):
@@ -90,7 +89,7 @@ class KalmanObserver:
         self.Aa, self.Ba, self.C = augmented_matrices(dm, self.use_acceleration)
         n = self.Aa.shape[0]
         W = np.diag([0.0, noise.proc_sigma_gap_rate_mps**2, noise.proc_sigma_current_a**2,
-                     0.0, noise.proc_sigma_chassis_rate_mps**2, noise.proc_sigma_disturbance_mps2**2])
+                     noise.proc_sigma_disturbance_mps2**2])
         v = [noise.sigma_gap_m**2, noise.sigma_current_a**2]
         if self.use_acceleration:
             v.append(noise.sigma_accel_mps2**2)

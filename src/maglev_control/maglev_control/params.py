@@ -94,6 +94,7 @@ class MPCParams:
     q_current: float = 0.0
     r_voltage: float = 1.0e-6
     current_min_a: float = 0.0
+    current_max_a: float = 1.0e9
     gap_window_enable: bool = False
     gap_min_m: float = 0.004
     gap_max_m: float = 0.018
@@ -103,7 +104,6 @@ class MPCParams:
     obs_sigma_accel_mps2: float = 0.5
     obs_proc_sigma_gap_rate_mps: float = 1.0e-4
     obs_proc_sigma_current_a: float = 0.01
-    obs_proc_sigma_chassis_rate_mps: float = 1.0e-4
     obs_proc_sigma_disturbance_mps2: float = 0.05
     target_filter_hz: float = 0.0
     qp_mode: str = "auto"
@@ -122,6 +122,7 @@ class MPCParams:
         _check_real("q_current", self.q_current, 0.0, 1e20, lo_open=False)
         _check_real("r_voltage", self.r_voltage, 0.0, 1e20)
         _check_real("current_min_a", self.current_min_a, 0.0, 1e4, lo_open=False)
+        _check_real("current_max_a", self.current_max_a, self.current_min_a, 1e12)
         _check_bool("gap_window_enable", self.gap_window_enable)
         _check_real("gap_min_m", self.gap_min_m, 0.0, 0.1, lo_open=False)
         _check_real("gap_max_m", self.gap_max_m, self.gap_min_m, 0.1)
@@ -129,7 +130,7 @@ class MPCParams:
         for name in ("obs_sigma_gap_m", "obs_sigma_current_a", "obs_sigma_accel_mps2",
                      "obs_proc_sigma_disturbance_mps2"):
             _check_real(name, getattr(self, name), 0.0, 1e6)
-        for name in ("obs_proc_sigma_gap_rate_mps", "obs_proc_sigma_current_a", "obs_proc_sigma_chassis_rate_mps"):
+        for name in ("obs_proc_sigma_gap_rate_mps", "obs_proc_sigma_current_a"):
             _check_real(name, getattr(self, name), 0.0, 1e6, lo_open=False)
         _check_real("target_filter_hz", self.target_filter_hz, 0.0, 1e3, lo_open=False)
         if self.qp_mode not in QP_MODES:

@@ -54,6 +54,7 @@ class GuidewayNode:
         self.p_ring = node.create_publisher(T.T_RING, msgs.JOINT_STATE, QOS_LOCKSTEP)
         self.p_mid = node.create_publisher(T.T_MIDSPAN, msgs.JOINT_STATE, QOS_LOCKSTEP)
         self.p_loads = node.create_publisher(T.T_NODAL_LOADS, msgs.JOINT_STATE, QOS_LOCKSTEP)
+        self.ls.declare_ready()
 
     def _output(self, k: int, _inputs) -> None:
         t_ns = k * self.h_ns

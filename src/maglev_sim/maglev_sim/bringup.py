@@ -41,6 +41,19 @@ def build_vehicle(sc: Scenario):
     return mech, magnets
 
 
+def chopper_current_max_a(sc: Scenario) -> float | None:
+    from maglev_vehicle.mechanics import read_node_params
+
+    p = read_node_params(sc.vehicle_params[0] if sc.vehicle_params else None)
+    v = p.get("chopper_current_max_a")
+    if v is None:
+        return None
+    v = float(v)
+    if not (v > 0 and np.isfinite(v)):
+        raise ValueError(f"vehicle_node.chopper_current_max_a = {v!r} is out of range (0, inf)")
+    return v
+
+
 def build_guideway(sc: Scenario, train_length_m: float):
     from maglev_guideway.beam import Beam
     from maglev_guideway.guideway import Guideway
@@ -102,76 +115,11 @@ def magnet_on_primary(mech) -> tuple[np.ndarray, np.ndarray]:
     return m_eff, k_eff
 
 
-def _fap_map(mech, rows: np.ndarray, dofs: np.ndarray, M: np.ndarray) -> np.ndarray:
-    """diag(Pᵀ M P) with P = pinv(C[rows, dofs]): a body's matrix seen at some of its points."""
-    P = np.linalg.pinv(rows[:, dofs] if rows.ndim == 2 else rows)
-    return np.diag(P.T @ M @ P)
-
-
-def magnet_chassis(mech) -> dict[str, np.ndarray]:
-    """Per half magnet: magnet mass and primary spring at its FAP, and the chassis point behind it.
-
-    The chassis a half magnet's primary spring attaches to is seen at that attachment point:
-    effective mass (chassis mass matrix mapped to its attachment points by the
-    pseudo-inverse, diagonal) and the air-spring support (car body held fixed), mapped the same way.
-    Returns arrays (n_hm,): m, k_p, c_p, m_a, k_a, c_a.
-    """
-    n = mech.n_hm
-    out = {k: np.zeros(n) for k in ("m", "k_p", "c_p", "m_a", "k_a", "c_a")}
-    m_eff, k_p = magnet_on_primary(mech)
-    out["m"], out["k_p"] = m_eff, k_p
-    G = mech.G_spring
-    prim = np.array([r == "primary" for r in mech.spring_role])
-    sec = ~prim
-    nd = mech.n_dof
-    body_of_dof = np.repeat(np.arange(nd // 2), 2)
-    # primary damping at the FAPs, like the stiffness
-    mag = np.asarray(mech.half_magnet_magnet)
-    Dp = (G[prim].T * mech.spring_d[prim]) @ G[prim]
-    for b in np.unique(mag):
-        hm = np.flatnonzero(mag == b)
-        dofs = np.flatnonzero(body_of_dof == b)
-        P = np.linalg.pinv(mech.C_fap[np.ix_(hm, dofs)])
-        out["c_p"][hm] = np.diag(P.T @ Dp[np.ix_(dofs, dofs)] @ P)
-    # the chassis behind each half magnet: the primary spring of its magnet nearest to its FAP
-    Ks = (G[sec].T * mech.spring_k[sec]) @ G[sec]
-    Ds = (G[sec].T * mech.spring_d[sec]) @ G[sec]
-    topo = mech.topology
-    springs = topo.springs
-    def ends(s, b):
-        """(x on magnet b, other body, x on the other body) of a primary spring touching b, or None."""
-        if s.carrier == b:
-            return s.carrier_x_m, s.carried, s.carried_x_m
-        if s.carried == b:
-            return s.carried_x_m, s.carrier, s.carrier_x_m
-        return None
-
-    for j in range(n):
-        b = int(mag[j])
-        cand = [ends(s, b) for i, s in enumerate(springs) if prim[i] and ends(s, b) is not None]
-        xm, c, xa = min(cand, key=lambda e: abs(e[0] - mech.fap_x_m[j]))
-        pts = sorted({e[2] for bb in range(topo.n_bodies) for k, s in enumerate(springs)
-                      if prim[k] and (e := ends(s, bb)) is not None and e[1] == c and topo.bodies[bb].kind == "magnet"})
-        dofs = np.flatnonzero(body_of_dof == c)
-        xc = topo.bodies[c].x_m
-        C = np.array([[1.0, -(x - xc)] for x in pts])  # z at the chassis' attachment points
-        P = np.linalg.pinv(C)
-        row = pts.index(xa)
-        out["m_a"][j] = (P.T @ mech.M[np.ix_(dofs, dofs)] @ P)[row, row]
-        out["k_a"][j] = (P.T @ Ks[np.ix_(dofs, dofs)] @ P)[row, row]
-        out["c_a"][j] = (P.T @ Ds[np.ix_(dofs, dofs)] @ P)[row, row]
-    return out
-
-
-def design_model(mech, magnets, indices: np.ndarray, s_des: float, kind: str = "magnet_chassis"):
+def design_model(mech, magnets, indices: np.ndarray, s_des: float, kind: str = "magnet_on_primary"):
     """Linear half-magnet prediction models (x = [s, ṡ, i]) for the given half magnets.
 
     ``kind``:
-    * ``"magnet_chassis"`` (default): the half magnet's share of its magnet body on its primary
-      spring, and the chassis attachment point behind it (its effective mass on the air springs,
-      car body held fixed) — two masses, so the controller sees the lightly damped chassis modes
-      (~8 Hz) that an integrating gap loop on a one-mass model destabilises.
-    * ``"magnet_on_primary"``: the half magnet's share of its magnet body on the
+    * ``"magnet_on_primary"`` (default): the half magnet's share of its magnet body on the
       primary suspension, chassis held fixed: m = effective mass at the FAP, and the
       primary stiffness adds to the magnetic stiffness (F_s + k_p).  The chassis and car
       body motion enter as the disturbance the observer estimates.
@@ -185,12 +133,7 @@ def design_model(mech, magnets, indices: np.ndarray, s_des: float, kind: str = "
     F0 = np.asarray(mech.F0, dtype=float)
     lin = magnets.linearize(np.full(mech.n_hm, s_des), F0)
     eq = magnets.equilibrium(np.full(mech.n_hm, s_des), F0)
-    extra = {}
-    if kind == "magnet_chassis":
-        mc = magnet_chassis(mech)
-        m_eff, k_p = mc["m"], np.zeros(mech.n_hm)
-        extra = {k: mc[k][idx] for k in ("k_p", "c_p", "m_a", "k_a", "c_a")}
-    elif kind == "magnet_on_primary":
+    if kind == "magnet_on_primary":
         m_eff, k_p = magnet_on_primary(mech)
     elif kind == "magnet_mass":
         m_eff, k_p = magnet_on_primary(mech)[0], np.zeros(mech.n_hm)
@@ -209,17 +152,25 @@ def design_model(mech, magnets, indices: np.ndarray, s_des: float, kind: str = "
         i0=np.asarray(eq["current_a"])[idx],
         u0=np.asarray(eq["voltage_v"])[idx],
         u_max=np.asarray(magnets.u_max_v)[idx],
-        **extra,
     )
 
 
 def build_mpc_group(sc: Scenario, mech, magnets, mpc_params, indices: np.ndarray, h_s: float):
     from maglev_control.mpc import MPCGroup
 
-    params = mpc_params
-    if abs(params.Ts_s - h_s) > 1e-15:
-        params = params.replace(Ts_s=h_s) if hasattr(params, "replace") else params
-    return MPCGroup(params, design_model(mech, magnets, indices, mech.s_des_m), mech.s_des_m)
+    control_every(mpc_params, h_s)  # validates the step ratio
+    return MPCGroup(mpc_params, design_model(mech, magnets, indices, mech.s_des_m), mech.s_des_m)
+
+
+def control_every(mpc_params, h_s: float) -> int:
+    """Macro steps per controller sample: the controller samples every Ts, the co-simulation
+    may step finer (Ts/h an integer), holding the voltage in between (the chopper's ZOH)."""
+    ratio = mpc_params.Ts_s / h_s
+    m = int(round(ratio))
+    if m < 1 or abs(ratio - m) > 1e-9:
+        raise ValueError(f"step_s = {h_s!r}: the controller sample time Ts_s = {mpc_params.Ts_s!r} must be "
+                         f"an integer multiple of the co-simulation step (allowed: Ts_s / n, n = 1, 2, ...)")
+    return m
 
 
 def build_models(sc: Scenario) -> RunModels:

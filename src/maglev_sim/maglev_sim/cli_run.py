@@ -1,7 +1,18 @@
-"""``maglev run``: the train at constant speed over the infinite guideway."""
+"""``maglev run``: the train at constant speed over the infinite guideway.
+
+Modes: ``processes`` (default: sim_clock, guideway_node, vehicle_node and one
+controller_node per group as OS processes over Zenoh), ``single`` (the same nodes on the
+in-process bus), ``direct`` (the scheduler calls the subsystems, no bus: fastest, for
+studies).  The bus modes record ``DIR/run.mcap`` and compute ``DIR/summary.json`` from it.
+
+Exit codes: 0 the run completed and was stable; 1 unstable (a gap left its safe window or
+the state diverged) or the run failed (a node died, stalled, broke the topic contract);
+2 bad input (parameters, options, existing output); 130 interrupted (SIGINT/SIGTERM).
+"""
 from __future__ import annotations
 
 import json
+import signal
 import sys
 from pathlib import Path
 
@@ -20,7 +31,20 @@ def register(sub) -> None:
     p.add_argument("--E-factor", dest="E_factor", type=float, help="Young's modulus factor E/E0 (default 1)")
     p.add_argument("--guideway", choices=["elastic", "rigid"], help="guideway model (default elastic)")
     p.add_argument("--groups", help="controller groups: per-section (default), per-magnet, all, or a group size")
-    p.add_argument("--mode", choices=["single", "processes"], help="single process or one OS process per node")
+    p.add_argument("--mode", choices=["processes", "single", "direct"],
+                   help="processes (default): one OS process per node over Zenoh; single: the same nodes in this "
+                        "process on the in-process bus; direct: no bus, the scheduler calls the subsystems")
+    p.add_argument("--zenoh-router", default="tcp/127.0.0.1:7447",
+                   help="processes mode: router endpoint; the sim clock connects to a router listening there "
+                        "or embeds one (default tcp/127.0.0.1:7447, loopback)")
+    p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID for the processes (default: env, else 0)")
+    p.add_argument("--discovery-timeout-s", type=float, default=60.0,
+                   help="processes mode: wait this long [s] for every node to appear")
+    p.add_argument("--stall-timeout-s", type=float, default=5.0,
+                   help="a node that acknowledges no step for this long [s] fails the run")
+    p.add_argument("--external", action="append", default=[], metavar="NODE",
+                   help="processes mode: do not start this node (e.g. controller_node_2); start it by hand with "
+                        "scripts/start_node.sh --scenario DIR/scenario.yaml (repeatable)")
     p.add_argument("--step-s", type=float, help="co-simulation step = controller sample time [s]")
     p.add_argument("--initial-gap-offset-m", type=float, help="start every magnet this far off the nominal gap")
     p.add_argument("--out", required=True, help="output directory")
@@ -63,20 +87,95 @@ def make_summary(res) -> dict:
     return summ
 
 
-def main(args) -> int:
-    from maglev_sim.cosim.scheduler import run_single
-
-    sc = Scenario.from_sources(args.config, speed_kmh=args.speed_kmh, duration_s=args.duration_s,
-                               E_factor=args.E_factor, guideway=args.guideway, groups=args.groups,
-                               mode=args.mode, step_s=args.step_s, initial_gap_offset_m=args.initial_gap_offset_m)
-    out = Path(args.out)
-    if out.exists() and any(out.iterdir()) and not args.overwrite:
+def _check_out(out: Path, overwrite: bool) -> None:
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out}: exists and is not a directory")
+    if out.exists() and any(out.iterdir()) and not overwrite:
         raise ValueError(f"--out {out}: directory exists and is not empty (use --overwrite)")
     out.mkdir(parents=True, exist_ok=True)
+    if overwrite:
+        for name in ("run.mcap", "summary.json", "clock_result.json", "timeseries.npz", "metadata.yaml"):
+            (out / name).unlink(missing_ok=True)
+
+
+def _print(summ: dict, quiet: bool) -> None:
+    if not quiet:
+        print(json.dumps({k: v for k, v in summ.items() if k not in ("scenario", "nodes")}, indent=2))
+
+
+def run_direct(sc: Scenario, out: Path) -> dict:
+    from maglev_sim.cosim.scheduler import run_single
+
     res = run_single(sc)
     summ = make_summary(res)
-    (out / "summary.json").write_text(json.dumps(summ, indent=2, sort_keys=False))
+    summ["status"] = "completed" if res.stable else "unstable"
+    summ["mode"] = "direct"
     np.savez_compressed(out / "timeseries.npz", **{k: v for k, v in res.series.items() if isinstance(v, np.ndarray)})
-    if not args.quiet:
-        print(json.dumps({k: v for k, v in summ.items() if k != "scenario"}, indent=2))
-    return 0 if summ["stable"] else 1
+    return summ
+
+
+def run_bus(sc: Scenario, out: Path, args, interrupted) -> tuple[dict, object]:
+    from maglev_sim import launch
+    from maglev_sim.results import summary_from_mcap
+
+    if sc.mode == "single":
+        res = launch.run_single_nodes(sc, out, overwrite=True, stall_timeout_s=args.stall_timeout_s,
+                                      interrupted=interrupted)
+    else:
+        res = launch.run_processes(sc, out, router=args.zenoh_router, domain_id=args.domain_id, overwrite=True,
+                                   stall_timeout_s=args.stall_timeout_s,
+                                   discovery_timeout_s=args.discovery_timeout_s,
+                                   external=tuple(args.external), interrupted=interrupted)
+    if res.mcap.exists():
+        summ = summary_from_mcap(res.mcap)
+    else:
+        summ = {"stable": False, "status": res.status, "error": res.error, "sim_steps": 0}
+    summ["status"] = res.status
+    summ["error"] = res.error
+    if res.status != "completed":
+        summ["stable"] = False
+    if res.processes:
+        summ["exit_codes"] = res.processes
+    return summ, res
+
+
+def main(args) -> int:
+    sc = Scenario.from_sources(args.config, speed_kmh=args.speed_kmh, duration_s=args.duration_s,
+                               E_factor=args.E_factor, guideway=args.guideway, groups=args.groups,
+                               mode=None if args.mode == "direct" else args.mode, step_s=args.step_s,
+                               initial_gap_offset_m=args.initial_gap_offset_m)
+    mode = args.mode or sc.mode
+    if args.external and mode != "processes":
+        raise ValueError("--external is only meaningful with --mode processes")
+    if mode == "processes":
+        from maglev_sim.bus.router import parse_tcp_endpoint
+
+        parse_tcp_endpoint(args.zenoh_router)
+    out = Path(args.out)
+    _check_out(out, args.overwrite)
+    # SIGINT/SIGTERM only set a flag: the run is stopped in order and the MCAP closed
+    seen: list[str] = []
+    old = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        old[sig] = signal.signal(sig, lambda s, f: seen.append(signal.Signals(s).name))
+    try:
+        if mode == "direct":
+            signal.signal(signal.SIGINT, old[signal.SIGINT])
+            summ = run_direct(sc, out)
+        else:
+            summ, _res = run_bus(sc, out, args, lambda: seen[0] if seen else None)
+    finally:
+        for sig, h in old.items():
+            signal.signal(sig, h)
+    (out / "summary.json").write_text(json.dumps(summ, indent=2, sort_keys=False, default=str))
+    _print(summ, args.quiet)
+    if summ.get("status") == "interrupted":
+        print(f"maglev run: {summ.get('error')}", file=sys.stderr)
+        return 130
+    if summ.get("status") == "failed":
+        print(f"maglev run: run failed: {summ.get('error')}", file=sys.stderr)
+        return 1
+    if not summ["stable"]:
+        print(f"maglev run: unstable: {summ.get('unstable_cause')}", file=sys.stderr)
+        return 1
+    return 0

@@ -50,6 +50,7 @@ class JointStateCodec:
         tmpl = msgs.serialize(msgs.joint_state(0, self.names, frame_id=frame_id, **arrays), msgs.JOINT_STATE)
         self.template = bytearray(tmpl)
         self.offsets: dict[str, int] = {}
+        self.count_offsets: dict[str, int] = {}
         pos = len(tmpl)
         # arrays are laid out position, velocity, effort at the end: walk back from the end
         for f in reversed(FIELDS):
@@ -60,6 +61,7 @@ class JointStateCodec:
             pos -= 4
             while pos > 0 and struct.unpack_from("<I", tmpl, pos)[0] != (self.n if f in self.fields else 0):
                 pos -= 1
+            self.count_offsets[f] = pos
         self._check_layout()
         self._fixed = bytes(self.template)
 
@@ -84,14 +86,18 @@ class JointStateCodec:
         return bytes(buf)
 
     def matches(self, data: bytes) -> bool:
-        """True when ``data`` has this layout (same names, frame_id and array lengths)."""
+        """True when ``data`` has this layout (same names, frame_id and array lengths).
+
+        Compares every byte between the stamp and the first array's element count (frame_id,
+        names) and the three element counts; alignment padding and the numbers are not compared.
+        """
         if len(data) != len(self._fixed) or data[:4] != self._fixed[:4]:
             return False
-        o_first = min(self.offsets[f] for f in self.fields) if self.fields else len(data)
-        # everything between the stamp and the first array must be identical
-        if data[12:o_first - 8] != self._fixed[12:o_first - 8]:
+        fx = self._fixed
+        first = self.count_offsets["position"] + 4
+        if data[12:first] != fx[12:first]:
             return False
-        return True
+        return all(data[o:o + 4] == fx[o:o + 4] for o in self.count_offsets.values())
 
     def decode(self, data: bytes) -> DecodedJointState:
         """Stamp and arrays; raises ValueError when the message does not have this layout."""

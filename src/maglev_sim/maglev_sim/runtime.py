@@ -12,7 +12,12 @@ Protocol (docs/runtime.md):
   that stops the run.
 * After its last phase of step k a node publishes ``/maglev/step_done``
   (std_msgs/Header: stamp t_k, frame_id = node name).
-* ``/maglev/run_control`` (std_msgs/String, JSON ``{"cmd": "stop", "reason": ...}``) ends the run.
+* ``/maglev/run_control`` (std_msgs/String, JSON) carries
+  ``{"cmd": "fail", "from": node, "kind": "physical"|"contract"|"error", "step": k, "reason": ...}``
+  from a node to the clock, and ``{"cmd": "stop", "from": "sim_clock", "status": ..., ...}``
+  from the clock to everyone: the run is over.
+* ``/diagnostics`` (diagnostic_msgs/DiagnosticArray): every node's counters, every
+  ``diag_every`` steps and once at its end.
 
 Data never travels on /clock, which ROS tools subscribe to best-effort.
 """
@@ -21,13 +26,14 @@ from __future__ import annotations
 import json
 import math
 import time
-from dataclasses import dataclass, field
+import traceback
+from dataclasses import asdict, dataclass, field
 from typing import Any, Callable
 
 import numpy as np
 
 from maglev_sim import msgs
-from maglev_sim.bus.base import QOS_CLOCK, QOS_LOCKSTEP, Bus, Node
+from maglev_sim.bus.base import QOS_DEFAULT, QOS_LOCKSTEP, Bus, Node
 
 TOPIC_GRANT = "/maglev/step_grant"
 TOPIC_DONE = "/maglev/step_done"
@@ -37,10 +43,19 @@ TOPIC_DIAGNOSTICS = "/diagnostics"
 
 HEADER = "std_msgs/msg/Header"
 STRING = "std_msgs/msg/String"
+CLOCK_NODE = "sim_clock"
+
+#: kinds of failure a node reports; "physical" is a result (the run was unstable), not a crash
+FAIL_KINDS = ("physical", "contract", "error")
 
 
 class ContractViolation(RuntimeError):
     """A message that breaks the topic contract (length, names, finiteness, stamp)."""
+
+
+class PhysicalFailure(RuntimeError):
+    """Raised by a phase when the simulated system left its safe envelope (gap window,
+    non-finite state).  The node reports it with kind ``physical``; the run ends as unstable."""
 
 
 class RunStopped(RuntimeError):
@@ -48,6 +63,7 @@ class RunStopped(RuntimeError):
 
 
 def step_of(t_ns: int, h_ns: int) -> int:
+    """Step index of a stamp [ns]; ContractViolation unless it is a whole multiple of ``h_ns``."""
     k, rem = divmod(int(t_ns), int(h_ns))
     if rem:
         raise ContractViolation(f"stamp {t_ns} ns is not a multiple of the step {h_ns} ns")
@@ -62,6 +78,35 @@ def stamp_ns(msg: Any) -> int:
     return msgs.stamp_ns(msg.stamp)
 
 
+def control_msg(**fields: Any):
+    """A std_msgs/String carrying the JSON of one run-control command."""
+    return msgs.msg_class(STRING)(data=json.dumps(fields, sort_keys=True))
+
+
+def parse_control(msg: Any) -> dict | None:
+    try:
+        cmd = json.loads(msg.data)
+    except (ValueError, AttributeError):
+        return None
+    return cmd if isinstance(cmd, dict) else None
+
+
+def diagnostic_array(t_ns: int, name: str, values: dict[str, Any], level: int = 0, message: str = ""):
+    """diagnostic_msgs/DiagnosticArray with one status named ``name`` and string key/values."""
+    Arr = msgs.msg_class(msgs.DIAGNOSTIC_ARRAY)
+    Status = msgs.msg_class("diagnostic_msgs/msg/DiagnosticStatus")
+    KV = msgs.msg_class("diagnostic_msgs/msg/KeyValue")
+    Header = msgs.msg_class(HEADER)
+    kvs = [KV(key=str(k), value=(f"{v:.9g}" if isinstance(v, float) else str(v))) for k, v in values.items()]
+    st = Status(level=int(level), name=name, message=message, hardware_id="maglev_sim", values=kvs)
+    return Arr(header=Header(stamp=msgs.stamp(t_ns), frame_id=""), status=[st])
+
+
+def diagnostics_values(msg: Any) -> dict[str, dict[str, str]]:
+    """{status name: {key: value}} of a decoded DiagnosticArray."""
+    return {st.name: {kv.key: kv.value for kv in st.values} for st in msg.status}
+
+
 @dataclass
 class Phase:
     """One part of a node's step: runs when all ``inputs`` stamped k are there."""
@@ -73,11 +118,24 @@ class Phase:
 
 @dataclass
 class NodeCounters:
+    """Where a node's wall time went [s]: ``compute_s`` inside phases (numerics, encoding,
+    publishing), ``wait_s`` blocked waiting for messages or grants, ``deliver_s`` running
+    callbacks (decoding and checking inputs)."""
+
     steps: int = 0
     compute_s: float = 0.0
     wait_s: float = 0.0
     messages_in: int = 0
     phase_s: dict = field(default_factory=dict)
+    started_wall_s: float = 0.0
+    first_grant_wall_s: float | None = None
+
+    def as_values(self) -> dict[str, Any]:
+        d = {k: v for k, v in asdict(self).items() if k not in ("phase_s", "started_wall_s", "first_grant_wall_s")}
+        d.update({f"phase_{k}_s": v for k, v in self.phase_s.items()})
+        if self.first_grant_wall_s is not None:
+            d["running_s"] = time.perf_counter() - self.first_grant_wall_s
+        return d
 
 
 class LockstepNode:
@@ -92,89 +150,144 @@ class LockstepNode:
         against the topic's fixed layout by the codec)
     phases : the ordered phases of one step
     validators : optional {topic: callable(msg, k)} raising ContractViolation
+    diag_every : publish /diagnostics every this many steps (and at the end); 0: only at the end
+    diag_extra : optional callable returning extra key/values for /diagnostics (e.g. solver stats)
     """
 
     def __init__(self, bus: Bus, name: str, h_ns: int, n_steps: int, subscriptions: dict[str, Any],
-                 phases: list[Phase], validators: dict[str, Callable[[Any, int], None]] | None = None) -> None:
+                 phases: list[Phase], validators: dict[str, Callable[[Any, int], None]] | None = None,
+                 diag_every: int = 1000, diag_extra: Callable[[], dict] | None = None) -> None:
         self.bus = bus
         self.name = name
         self.h_ns = int(h_ns)
         self.n_steps = int(n_steps)
         self.phases = phases
         self.validators = validators or {}
+        self.diag_every = int(diag_every)
+        self.diag_extra = diag_extra
         self.node: Node = bus.create_node(name)
         self.inbox: dict[str, dict[int, Any]] = {t: {} for t in subscriptions}
         self.k = 0
         self.phase_idx = 0
         self.granted = -1
-        self.stopped: str | None = None
-        self.error: str | None = None
-        self.counters = NodeCounters()
+        #: the clock's stop command (dict) once received
+        self.stop_cmd: dict | None = None
+        #: this node's failure {"kind", "reason", "step"} once one happened
+        self.failure: dict | None = None
+        self.counters = NodeCounters(started_wall_s=time.perf_counter())
+        self._clock_seen = False
+        self._final_diag_sent = False
+        # data subscriptions first, the control subscription last: the clock's discovery
+        # barrier looks for the control subscription, so once it sees it every input is routed
         for topic, codec in subscriptions.items():
             self.node.create_subscription(topic, msgs.JOINT_STATE, self._make_cb(topic, codec), QOS_LOCKSTEP,
                                           raw=True)
-        self.node.create_subscription(TOPIC_GRANT, msgs.CLOCK, self._on_grant, QOS_LOCKSTEP)
-        self.node.create_subscription(TOPIC_CONTROL, STRING, self._on_control, QOS_LOCKSTEP)
         self._done_pub = self.node.create_publisher(TOPIC_DONE, HEADER, QOS_LOCKSTEP)
+        self._ctl_pub = self.node.create_publisher(TOPIC_CONTROL, STRING, QOS_LOCKSTEP)
+        self._diag_pub = self.node.create_publisher(TOPIC_DIAGNOSTICS, msgs.DIAGNOSTIC_ARRAY, QOS_DEFAULT)
+        self.node.create_subscription(TOPIC_GRANT, msgs.CLOCK, self._on_grant, QOS_LOCKSTEP)
+        if hasattr(bus, "watch_nodes"):
+            bus.watch_nodes(self._on_node_event)
         self._Header = msgs.msg_class(HEADER)
+        self._ctl_sub_declared = False
+
+    def declare_ready(self) -> None:
+        """Declare the control subscription: the clock counts this node as discovered from now on.
+
+        Call after every publisher of the node exists (the node classes do it at the end of
+        their constructor)."""
+        if not self._ctl_sub_declared:
+            self.node.create_subscription(TOPIC_CONTROL, STRING, self._on_control, QOS_LOCKSTEP)
+            self._ctl_sub_declared = True
 
     # ---------------------------------------------------------------- inputs
     def _make_cb(self, topic: str, codec):
         def cb(data: bytes) -> None:
             self.counters.messages_in += 1
+            if self.failure is not None:
+                return
             try:
                 try:
                     msg = codec.decode(data)
                 except ValueError as exc:
-                    raise ContractViolation(f"{self.name}: message on {topic} rejected: {exc}") from None
+                    raise ContractViolation(f"message on {topic} rejected: {exc}") from None
                 k = step_of(msg.t_ns, self.h_ns)
                 if k < self.k or (k == self.k and self._consumed(topic)):
-                    raise ContractViolation(f"{self.name}: message on {topic} stamped for step {k} "
+                    raise ContractViolation(f"message on {topic} stamped for step {k} "
                                             f"arrived after that step was consumed (now at step {self.k})")
                 box = self.inbox[topic]
                 if k in box:
-                    raise ContractViolation(f"{self.name}: second message on {topic} for step {k}")
+                    raise ContractViolation(f"second message on {topic} for step {k}")
                 if topic in self.validators:
                     self.validators[topic](msg, k)
                 box[k] = msg
             except ContractViolation as exc:
-                self.error = str(exc)
+                self.fail("contract", str(exc))
         return cb
 
     def _consumed(self, topic: str) -> bool:
         return any(topic in ph.inputs for ph in self.phases[: self.phase_idx])
 
     def _on_grant(self, msg: Any) -> None:
+        self._clock_seen = True
+        if self.counters.first_grant_wall_s is None:
+            self.counters.first_grant_wall_s = time.perf_counter()
         self.granted = max(self.granted, step_of(msgs.stamp_ns(msg.clock), self.h_ns))
 
     def _on_control(self, msg: Any) -> None:
-        try:
-            cmd = json.loads(msg.data)
-        except ValueError:
-            return
-        if cmd.get("cmd") == "stop":
-            self.stopped = str(cmd.get("reason", "stopped"))
+        cmd = parse_control(msg)
+        if cmd is not None and cmd.get("cmd") == "stop" and cmd.get("from", CLOCK_NODE) == CLOCK_NODE:
+            self.stop_cmd = cmd
+            self.publish_diagnostics(final=True)
+
+    def _on_node_event(self, event: str, fqn: str) -> None:
+        # the clock's process died after the run started: nobody will ever grant or stop
+        if event == "down" and fqn.rsplit("/", 1)[-1] == CLOCK_NODE and self._clock_seen and not self.ended:
+            self.fail("error", f"the sim clock vanished at step {self.k}")
 
     # --------------------------------------------------------------- running
     @property
     def finished(self) -> bool:
+        """Every step of the run is done."""
         return self.k >= self.n_steps
 
+    @property
+    def stopped(self) -> str | None:
+        return None if self.stop_cmd is None else str(self.stop_cmd.get("status", "stopped"))
+
+    @property
+    def error(self) -> str | None:
+        """Message of a non-physical failure of this node (None otherwise)."""
+        f = self.failure
+        return None if f is None or f["kind"] == "physical" else f["reason"]
+
+    @property
+    def ended(self) -> bool:
+        return self.finished or self.failure is not None or self.stop_cmd is not None
+
+    def fail(self, kind: str, reason: str) -> None:
+        """Report a failure of this node to the clock (once) and stop computing."""
+        if self.failure is not None:
+            return
+        assert kind in FAIL_KINDS
+        self.failure = {"kind": kind, "reason": reason, "step": self.k}
+        self._ctl_pub.publish(control_msg(cmd="fail", kind=kind, reason=reason, step=self.k, **{"from": self.name}))
+        self.publish_diagnostics(final=True)
+
     def poll(self, timeout_s: float = 0.05) -> bool:
-        """Deliver messages and run every phase that is ready.  False once the node is done."""
+        """Deliver messages and run every phase that is ready.  False once the node's run ended
+        (finished, failed or stopped by the clock)."""
         t0 = time.perf_counter()
         self.bus.spin_once(timeout_s if not self._ready() else 0.0)
         self.counters.wait_s += time.perf_counter() - t0
-        if self.error:
-            return False
-        while not self.finished and self._ready():
+        while self.failure is None and self.stop_cmd is None and self._ready():
             self._run_phase()
-            if self.error:
-                return False
-        return not (self.finished or self.stopped)
+        if self.finished and not self._final_diag_sent:
+            self.publish_diagnostics(final=True)
+        return not self.ended
 
     def _ready(self) -> bool:
-        if self.finished or self.k > self.granted:
+        if self.finished or self.k > self.granted or self.failure is not None:
             return False
         ph = self.phases[self.phase_idx]
         return all(self.k in self.inbox[t] for t in ph.inputs)
@@ -186,8 +299,15 @@ class LockstepNode:
         t0 = time.perf_counter()
         try:
             ph.run(k, data)
+        except PhysicalFailure as exc:
+            self.fail("physical", str(exc))
+            return
         except ContractViolation as exc:
-            self.error = str(exc)
+            self.fail("contract", str(exc))
+            return
+        except Exception as exc:  # a bug or a core's error: report it instead of vanishing
+            tb = traceback.format_exc(limit=6)
+            self.fail("error", f"{ph.name} phase of step {k} raised {type(exc).__name__}: {exc}\n{tb}")
             return
         dt = time.perf_counter() - t0
         self.counters.compute_s += dt
@@ -197,8 +317,30 @@ class LockstepNode:
             self.phase_idx = 0
             self.k += 1
             self.counters.steps += 1
+            if self.diag_every > 0 and self.k % self.diag_every == 0 and self.k < self.n_steps:
+                self.publish_diagnostics()
             hdr = self._Header(stamp=msgs.stamp(k * self.h_ns), frame_id=self.name)
             self._done_pub.publish(hdr)
+
+    def publish_diagnostics(self, final: bool = False) -> None:
+        """Counters (and ``diag_extra``) on /diagnostics, stamped with the last completed step."""
+        if final:
+            if self._final_diag_sent:
+                return
+            self._final_diag_sent = True
+        values = self.counters.as_values()
+        values["final"] = bool(final)
+        if self.failure is not None:
+            values["failure_kind"] = self.failure["kind"]
+        if self.diag_extra is not None:
+            try:
+                values.update(self.diag_extra())
+            except Exception as exc:  # diagnostics must never take a node down
+                values["diag_error"] = repr(exc)
+        level = 0 if self.failure is None else (1 if self.failure["kind"] == "physical" else 2)
+        msg = "" if self.failure is None else self.failure["reason"].splitlines()[0][:200]
+        t_ns = max(self.k - 1, 0) * self.h_ns
+        self._diag_pub.publish(diagnostic_array(t_ns, self.name, values, level, msg))
 
     def destroy(self) -> None:
         self.node.destroy()
@@ -218,6 +360,7 @@ def check_finite(topic: str, fields: tuple[str, ...]):
 
 
 def h_ns_of(h_s: float) -> int:
+    """Step [s] -> integer nanoseconds; ValueError unless it is a whole number of ns."""
     h_ns = int(round(h_s * 1e9))
     if h_ns <= 0 or not math.isclose(h_ns, h_s * 1e9, rel_tol=1e-9, abs_tol=0.5):
         raise ValueError(f"step {h_s} s is not a whole number of nanoseconds")

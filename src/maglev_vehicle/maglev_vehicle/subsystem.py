@@ -58,11 +58,16 @@ class VehicleSubsystem:
         nominal equilibrium value
     section_loads : iterable of (section, fraction, t_s): extra downward car-body force of
         ``fraction`` × section weight from t_s on
+    current_max_a : chopper current limit [A]; None: no limit.  The two-quadrant chopper cannot
+        drive the current below 0 or above the limit: there it applies at most the voltage that
+        holds the current (R·i), whatever the controller asks.
     """
 
     def __init__(self, mech, magnets, speed_m_s: float, h_s: float, substeps: int = 1,
-                 x_front0_m: float = 0.0, initial_gap_offset_m: float = 0.0, section_loads=()) -> None:
+                 x_front0_m: float = 0.0, initial_gap_offset_m: float = 0.0, section_loads=(),
+                 current_max_a: float | None = None) -> None:
         self.mech, self.mag = mech, magnets
+        self.i_max = None if current_max_a is None else float(current_max_a)
         self.v = float(speed_m_s)
         self.h = float(h_s)
         self.substeps = int(substeps)
@@ -100,6 +105,13 @@ class VehicleSubsystem:
                 f = vec if f is None else f + vec
         return f
 
+    def chopper(self, phi, s, u):
+        """Voltage the chopper applies: ``u`` except where the current is at a limit (0 or i_max)."""
+        i = self.mag.current(phi, s)
+        hold = self.mag.resistance_ohm * np.clip(i, 0.0, self.i_max)
+        u = np.where(i <= 0.0, np.maximum(u, hold), u)
+        return np.where(i >= self.i_max, np.minimum(u, hold), u)
+
     def x_front(self, k: int) -> float:
         return self.x_front0 + self.v * k * self.h
 
@@ -112,6 +124,8 @@ class VehicleSubsystem:
         s = self.s_des + mech.C_fap @ q - w_fap
         sd = mech.C_fap @ qd - wdot_fap
         F = self.mag.force(phi, s)
+        if self.i_max is not None:
+            u = self.chopper(phi, s, u)
         qdd = mech.accelerations(q, qd, F)
         fe = self._f_ext(t)
         if fe is not None:

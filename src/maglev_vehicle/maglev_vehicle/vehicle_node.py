@@ -3,6 +3,12 @@
 Phases of step k:
   output  (/guideway/nodal_state, /guideway/beam_ring @ k) -> gaps, motion, currents, forces, rail, state
   advance (/control/group<g>/voltage @ k for every group)  -> vehicle and magnets to t_{k+1}
+
+Safety: before publishing step k the node checks the safe gap window and finiteness
+(``cosim.scheduler.safety_check``, the direct scheduler's check); an unsafe step is not
+published, the node reports a *physical* failure naming the cause and the run ends as
+unstable with steps 0..k-1 recorded.  With ``stop_on_unsafe: false`` only non-finite values
+stop the run (they cannot be sent on), and the summary flags the window violations.
 """
 from __future__ import annotations
 
@@ -12,7 +18,7 @@ import numpy as np
 
 from maglev_sim import msgs, topics as T
 from maglev_sim.bus.base import QOS_LOCKSTEP
-from maglev_sim.runtime import LockstepNode, Phase, check_finite
+from maglev_sim.runtime import LockstepNode, Phase, PhysicalFailure, check_finite
 
 NODE_NAME = "vehicle_node"
 
@@ -30,11 +36,13 @@ class VehicleNode:
         else:
             mech, magnets, gw_params, groups = models.mech, models.magnets, models.guideway, models.groups
         self.mech = mech
+        self.sc = sc
         self.groups = [np.asarray(g, dtype=np.int64) for g in groups]
         loads = [(s.section, s.fraction, s.t_s) for s in sc.section_loads]
         self.sub = VehicleSubsystem(mech, magnets, sc.speed_m_s, h_s, substeps=sc.vehicle_substeps or 1,
                                     x_front0_m=sc.x_front_start_m, initial_gap_offset_m=sc.initial_gap_offset_m,
-                                    section_loads=loads)
+                                    section_loads=loads,
+                            current_max_a=bringup.chopper_current_max_a(sc))
         self.h_ns = h_ns_of(h_s)
         self.span = float(gw_params.beam.params.span_m)
         self.n_el = int(gw_params.beam.params.n_elements)
@@ -58,10 +66,12 @@ class VehicleNode:
                       T.T_RAIL_GMU, T.T_RAIL_FAP, T.T_STATE, T.T_FLUX)
         self.pubs = {t: node.create_publisher(t, msgs.JOINT_STATE, QOS_LOCKSTEP) for t in out_topics}
         self.codecs = {t: T.codec(t, self.state_names if t == T.T_STATE else self.hm) for t in out_topics}
+        self.ls.declare_ready()
 
     def _output(self, k: int, inputs) -> None:
         st = T.decode_guideway_state(inputs[T.T_NODAL], inputs[T.T_RING], self.span, self.n_el, self.rigid)
         vo = self.sub.output(k, st)
+        self._check_safe(vo)
         t = k * self.h_ns
         n = len(self.hm)
         w_g = vo.z_gmu_m - vo.gap_gmu_m
@@ -82,6 +92,18 @@ class VehicleNode:
         for topic, arrays in values.items():
             self.pubs[topic].publish_cdr(self.codecs[topic].encode(t, *arrays))
         self.last_outputs = vo
+
+    def _check_safe(self, vo) -> None:
+        from maglev_sim.cosim.scheduler import safety_check
+
+        arrays = (vo.gap_gmu_m, vo.gap_rate_gmu_m_s, vo.gap_fap_m, vo.z_gmu_m, vo.zdd_gmu_m_s2, vo.current_a,
+                  vo.force_n, vo.q, vo.qd, vo.qdd, vo.flux)
+        nonfinite = not all(np.all(np.isfinite(a)) for a in arrays)
+        cause = safety_check(self.sc, vo, self.mech)
+        if cause is None and nonfinite:
+            cause = f"numerical divergence (non-finite vehicle state) at t = {vo.t_s:.4f} s"
+        if cause is not None and (self.sc.stop_on_unsafe or nonfinite):
+            raise PhysicalFailure(cause)
 
     def _advance(self, k: int, inputs) -> None:
         u = np.empty(len(self.hm))

@@ -109,9 +109,14 @@ def closed_loop(mech, magnets, mpcs: list, groups: list[np.ndarray], Ts_s: float
             dt_z = a * (e3 @ df_z); dt_z[na] += 1.0 - a  # d_t' from z
             dt_x = a * (e3 @ L @ Hx)
             dt_u = a * (e3 @ L @ Hu)
-            du_xp = Kx @ df_z + kd * dt_z
-            du_x = Kx @ L @ Hx + kd * dt_x
-            du_u = Kx @ L @ Hu + kd * dt_u
+            # feedforward of the mismatch δ = d̂_f - d_t' (MPC prediction keeps the fast d)
+            kdd = mpc.qp.K_Nd[j, 0]
+            dd_z = e3 @ df_z - dt_z
+            dd_x = e3 @ L @ Hx - dt_x
+            dd_u = e3 @ L @ Hu - dt_u
+            du_xp = Kx @ df_z + kd * dt_z - kdd * dd_z
+            du_x = Kx @ L @ Hx + kd * dt_x - kdd * dd_x
+            du_u = Kx @ L @ Hu + kd * dt_u - kdd * dd_u
             # plant input and u_prev
             Acl[:nx, io] += np.outer(Bd[:, hm], du_xp)
             Acl[:nx, :nx] += np.outer(Bd[:, hm], du_x)

@@ -106,7 +106,7 @@ class _ZenohPublisher(Publisher):
     def __init__(self, node: "_ZenohNode", topic: str, msg_type: str, qos: QoS) -> None:
         import zenoh
 
-        bus = node._bus
+        bus = self._bus = node._bus
         self.topic, self.msg_type, self.qos = topic, msg_type, qos
         self.key = wire.topic_key(bus.domain_id, topic, msg_type)
         self.token_key = wire.endpoint_token(

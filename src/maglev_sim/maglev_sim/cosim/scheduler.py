@@ -56,9 +56,11 @@ def build_subsystems(sc: Scenario, models=None):
     loads = [(s.section, s.fraction, s.t_s) for s in sc.section_loads]
     vsub = VehicleSubsystem(m.mech, m.magnets, sc.speed_m_s, m.h_s, substeps=substeps,
                             x_front0_m=sc.x_front_start_m, initial_gap_offset_m=sc.initial_gap_offset_m,
-                            section_loads=loads)
-    csubs = [ControllerSubsystem(g, idx, bringup.build_mpc_group(sc, m.mech, m.magnets, m.mpc_params, idx, m.h_s))
-             for g, idx in enumerate(m.groups)]
+                            section_loads=loads,
+                            current_max_a=bringup.chopper_current_max_a(sc))
+    every = bringup.control_every(m.mpc_params, m.h_s)
+    csubs = [ControllerSubsystem(g, idx, bringup.build_mpc_group(sc, m.mech, m.magnets, m.mpc_params, idx, m.h_s),
+                                 every) for g, idx in enumerate(m.groups)]
     for c in csubs:
         c.mpc.reset()
     return m, gsub, vsub, csubs

@@ -28,10 +28,10 @@ spring_types:
   # poles (see maglev_vehicle/stability.py). Margin k_s,min / k_p = 1.18 empty, 1.31 with payload.
   primary_standard:
     stiffness_n_per_m: 4.0e6        # [E] 2 points x 4 MN/m, 1000 kg -> 14.2 Hz heave, 12.3 Hz pitch
-    damping_n_s_per_m: 2.7e3        # [D] 3 % of critical for the magnet on its primary: 0.03 * 2 sqrt(8e6 * 1000) / 2
+    damping_n_s_per_m: 1.3416e4     # [D] 15 % of critical for the magnet on its primary: 0.15 * 2 sqrt(8e6 * 1000) / 2; [E] elastomer loss factor ~0.3 (filled rubber 0.1-0.3). With 3 % the chassis pitch modes (~8 Hz) are so lightly damped that the integrating gap loops destabilise them (maglev_sim.analysis.closed_loop)
   primary_bow:
     stiffness_n_per_m: 6.0e6        # [D] scaled with the bow magnet's mass (1.5 x) -> same 14.2 Hz heave
-    damping_n_s_per_m: 4.0e3        # [D] 3 % of critical: 0.03 * 2 sqrt(1.2e7 * 1500) / 2
+    damping_n_s_per_m: 2.0125e4     # [D] 15 % of critical: 0.15 * 2 sqrt(1.2e7 * 1500) / 2 (as the standard elastomer)
   # Secondary suspension (air springs, chassis <-> car body). Air springs are pressure-levelled, so
   # stiffness scales with the static load [S: air-spring physics, k ~ n p A^2 / V]; a chassis with
   # 5 magnet attachment points gets "heavy" springs, one with 2 points "light" ones (ratio 2/5), so
@@ -88,14 +88,14 @@ chassis_types:
     mass_kg: 2000.0                 # [E]
     length_m: 6.5                   # [E]
     air_springs:
-      - {x_m: 1.0, spring: air_spring_heavy}
-      - {x_m: -1.0, spring: air_spring_heavy}
+      - {x_m: 2.0, spring: air_spring_heavy}    # [E] near the chassis ends (6.5 m frame): the air springs' dampers then also damp chassis pitch
+      - {x_m: -2.0, spring: air_spring_heavy}
   light:
     mass_kg: 2000.0                 # [E]
     length_m: 6.5                   # [E]
     air_springs:
-      - {x_m: 1.0, spring: air_spring_light}
-      - {x_m: -1.0, spring: air_spring_light}
+      - {x_m: 2.0, spring: air_spring_light}    # [E] as the heavy chassis
+      - {x_m: -2.0, spring: air_spring_light}
 
 carbody_types:
   # Car bodies [E]: 149.5 t - 12 x 2.0 t chassis - 21 x 1.0 t - 2 x 1.5 t magnets = 101.5 t [D],

@@ -1,0 +1,146 @@
+"""`maglev run` in its three modes on the same short scenarios: the bus modes record
+bit-identical messages and summaries, and both equal the direct scheduler's numbers;
+the MCAP is a rosbag2-compatible file with one message per step on every data topic."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from conftest import STABLE, UNSTABLE, run_maglev, write_scenario
+from maglev_sim import launch, topics as T
+from maglev_sim.recording.reader import read_run
+from maglev_sim.results import comparable
+
+CONTROL = "/maglev/run_control"
+#: topics whose payload holds wall-clock measurements (not simulation results)
+TIMING_TOPICS = {"/diagnostics", CONTROL}
+
+
+def _runs(tmp_path_factory, fields, router_port_name):
+    from conftest import free_port
+
+    base = tmp_path_factory.mktemp(router_port_name)
+    cfg = write_scenario(base / "scenario_in.yaml", **fields)
+    out = {}
+    for mode in ("processes", "single", "direct"):
+        extra = ("--zenoh-router", f"tcp/127.0.0.1:{free_port()}") if mode == "processes" else ()
+        p = run_maglev(cfg, base / mode, mode, *extra)
+        out[mode] = (p, base / mode)
+    return out
+
+
+@pytest.fixture(scope="module")
+def stable_runs(tmp_path_factory):
+    return _runs(tmp_path_factory, STABLE, "stable")
+
+
+@pytest.fixture(scope="module")
+def unstable_runs(tmp_path_factory):
+    return _runs(tmp_path_factory, UNSTABLE, "unstable")
+
+
+def _summary(d):
+    return json.loads((d / "summary.json").read_text())
+
+
+def _assert_bus_runs_identical(runs):
+    ra, rb = read_run(runs["processes"][1] / "run.mcap"), read_run(runs["single"][1] / "run.mcap")
+    assert ra.complete and rb.complete
+    assert sorted(ra.topics) == sorted(rb.topics)
+    for topic in sorted(ra.topics):
+        if topic in TIMING_TOPICS:
+            assert len(ra[topic]) == len(rb[topic]), topic
+            continue
+        np.testing.assert_array_equal(ra[topic].times, rb[topic].times, err_msg=topic)
+        assert ra[topic].raw == rb[topic].raw, f"{topic}: payloads differ between processes and single"
+    sa, sb = _summary(runs["processes"][1]), _summary(runs["single"][1])
+    assert sa["mode"] == "processes" and sb["mode"] == "single"
+    assert comparable(sa) == comparable(sb)
+    return ra, sa
+
+
+def _assert_gaps_equal_direct(run, runs, k):
+    d = np.load(runs["direct"][1] / "timeseries.npz")
+    gap = run.joint_state(T.T_GAP_GMU).position
+    assert gap.shape[0] == k
+    # same subsystem code, same float64 data through CDR: bit-identical, not just close
+    np.testing.assert_array_equal(gap, d["gap_gmu_m"][:k])
+    np.testing.assert_array_equal(run.joint_state(T.T_CURRENT).position, d["current_a"][:k])
+    np.testing.assert_array_equal(run.joint_state(T.T_FORCE).effort, d["force_n"][:k])
+    return d
+
+
+def test_stable_run_processes_equals_single_equals_direct(stable_runs):
+    for mode, (p, _d) in stable_runs.items():
+        assert p.returncode == 0, f"{mode}: rc {p.returncode}\n{p.stderr[-3000:]}"
+    run, sa = _assert_bus_runs_identical(stable_runs)
+    n = round(STABLE["duration_s"] / sa["step_s"])
+    assert sa["stable"] is True and sa["status"] == "completed" and sa["sim_steps"] == n
+    _assert_gaps_equal_direct(run, stable_runs, n)
+    sd = _summary(stable_runs["direct"][1])
+    for key in ("max_rel_gap_error", "magnet_motion_amplitude_m", "gap_min_m", "gap_max_m", "sim_steps", "stable"):
+        assert sa[key] == sd[key], key
+    assert sa["max_midspan_deflection_m"] > 0
+    print(f"\nstable run: {n} steps, max rel gap error {sa['max_rel_gap_error']}, "
+          f"processes wall {sa['wall_time_s']:.3f} s")
+
+
+def test_mcap_is_rosbag2_compatible_one_message_per_step(stable_runs):
+    from mcap.reader import make_reader
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    path = stable_runs["processes"][1] / "run.mcap"
+    s = _summary(stable_runs["processes"][1])
+    n, h_ns = s["sim_steps"], round(s["step_s"] * 1e9)
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        header = reader.get_header()
+        summary = reader.get_summary()
+        assert header.profile == "ros2"
+        assert summary.statistics is not None and summary.statistics.message_count > 0
+        assert summary.chunk_indexes and all(ci.message_index_offsets for ci in summary.chunk_indexes)
+        assert {sc.encoding for sc in summary.schemas.values()} == {"ros2msg"}
+        assert {ch.message_encoding for ch in summary.channels.values()} == {"cdr"}
+        assert all("offered_qos_profiles" in ch.metadata for ch in summary.channels.values())
+        per_topic: dict[str, list[int]] = {}
+        for _schema, ch, msg in reader.iter_messages():
+            per_topic.setdefault(ch.topic, []).append(msg.log_time)
+        meta = {m.name: m.metadata for m in reader.iter_metadata()}
+    assert "maglev_run" in meta and json.loads(meta["maglev_run"]["scenario"])["speed_kmh"] == STABLE["speed_kmh"]
+    step_topics = [t for t, _ in launch.step_topics(3)] + ["/clock"]
+    for topic in step_topics:
+        assert per_topic[topic] == [k * h_ns for k in range(n)], f"{topic}: not one message per step"
+    assert len(per_topic[CONTROL]) == 1
+    # rosbags decodes every message with its own typestore
+    with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as rd:
+        conns = {c.topic: c for c in rd.connections}
+        assert conns[T.T_GAP_GMU].msgtype == "sensor_msgs/msg/JointState"
+        count = 0
+        for conn, t, raw in rd.messages(connections=[conns[T.T_GAP_GMU], conns["/clock"]]):
+            m = rd.deserialize(raw, conn.msgtype)
+            stamp = m.header.stamp if hasattr(m, "header") else m.clock
+            assert stamp.sec * 1_000_000_000 + stamp.nanosec == t
+            count += 1
+        assert count == 2 * n
+
+
+def test_unstable_run_stops_with_the_cause_in_every_mode(unstable_runs):
+    for mode, (p, _d) in unstable_runs.items():
+        assert p.returncode == 1, f"{mode}: rc {p.returncode}\n{p.stderr[-3000:]}"
+        assert "unstable" in p.stderr
+    run, sa = _assert_bus_runs_identical(unstable_runs)
+    sd = _summary(unstable_runs["direct"][1])
+    assert sa["stable"] is False and sa["status"] == "unstable"
+    assert sa["unstable_cause"] == sd["unstable_cause"] and "above the safe window" in sa["unstable_cause"]
+    # the unsafe step is detected by the vehicle before publishing: recorded are the steps before it
+    k = sa["sim_steps"]
+    assert k == sd["sim_steps"] - 1 and 0 < k < round(UNSTABLE["duration_s"] / sa["step_s"])
+    d = _assert_gaps_equal_direct(run, unstable_runs, k)
+    g_bad = d["gap_gmu_m"][k]
+    assert np.any((g_bad > UNSTABLE["gap_safe_max_m"]) | (g_bad < UNSTABLE["gap_safe_min_m"]))
+    ctl = json.loads(run[CONTROL].messages[-1].data)
+    assert ctl["status"] == "unstable" and ctl["completed_steps"] == k
+    print(f"\nunstable run: stopped after {k} steps: {sa['unstable_cause']}")
