@@ -68,8 +68,9 @@ def test_10k_reliable_in_order_with_attachments_then_sigkill(router, spawn):
     downs = [e for e in events if e[:2] == ("down", "/talker")]
     assert downs, "node /talker did not disappear within 5 s of SIGKILL"
     print(f"SIGKILL -> node token gone after {downs[0][2] - t_kill:.3f} s")
+    # the session's other tokens go in the same breath (one DELETE sample each)
+    assert bus.wait_for_graph(lambda g: not g.publishers("/joint_states"), 5.0 - (time.monotonic() - t_kill))
     assert "/talker" not in bus.graph().nodes()
-    assert not bus.graph().publishers("/joint_states")
     bus.close()
 
 

@@ -16,9 +16,9 @@ MAGLEV = [sys.executable, "-m", "maglev_sim.cli"]
 
 #: short, stable scenarios (the 600 km/h elastic case depends on the controller tuning)
 STABLE = {"speed_kmh": 100.0, "duration_s": 0.1, "guideway": "elastic"}
-#: a load step on section 1 pushes a gap out of a deliberately narrow window (±50 µm)
-UNSTABLE = {"speed_kmh": 100.0, "duration_s": 0.1, "guideway": "rigid", "gap_safe_min_m": 0.00995,
-            "gap_safe_max_m": 0.01005, "section_loads": [{"section": 1, "fraction": 0.5, "t_s": 0.02}]}
+#: a load step on section 1 pushes a gap out of a deliberately narrow window (±1 µm; the transient is tens of µm)
+UNSTABLE = {"speed_kmh": 100.0, "duration_s": 0.1, "guideway": "rigid", "gap_safe_min_m": 0.009999,
+            "gap_safe_max_m": 0.010001, "section_loads": [{"section": 1, "fraction": 0.5, "t_s": 0.02}]}
 
 
 def free_port() -> int:

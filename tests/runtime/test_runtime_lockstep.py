@@ -179,3 +179,19 @@ def test_fast_jointstate_codec_is_rosbags_cdr_and_rejects_other_layouts(names, f
         data = o.encode(t, *[np.ones(o.n) for _ in o.fields])
         with pytest.raises(ValueError, match="topic contract"):
             c.decode(data)
+
+
+def test_node_arguments_accept_ros_args_params_file(tmp_path):
+    import subprocess
+    import sys
+
+    from maglev_sim.node_main import _ros_params_files, _split_ros_args
+
+    own, ros = _split_ros_args(["--scenario", "s.yaml", "--ros-args", "--params-file", "p.yaml", "--", "--group", "1"])
+    assert own == ["--scenario", "s.yaml", "--group", "1"] and _ros_params_files(ros) == ["p.yaml"]
+    scen = tmp_path / "s.yaml"
+    scen.write_text("scenario: {speed_kmh: 100, duration_s: 0.01}\n")
+    p = subprocess.run([sys.executable, "-m", "maglev_control.controller_node", "--scenario", str(scen), "--group", "0",
+                        "--ros-args", "--params-file", str(tmp_path / "missing.yaml")],
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2 and "missing.yaml: file not found" in p.stderr, p.stderr

@@ -134,7 +134,7 @@ def test_unstable_run_stops_with_the_cause_in_every_mode(unstable_runs):
     run, sa = _assert_bus_runs_identical(unstable_runs)
     sd = _summary(unstable_runs["direct"][1])
     assert sa["stable"] is False and sa["status"] == "unstable"
-    assert sa["unstable_cause"] == sd["unstable_cause"] and "above the safe window" in sa["unstable_cause"]
+    assert sa["unstable_cause"] == sd["unstable_cause"] and "the safe window" in sa["unstable_cause"]
     # the unsafe step is detected by the vehicle before publishing: recorded are the steps before it
     k = sa["sim_steps"]
     assert k == sd["sim_steps"] - 1 and 0 < k < round(UNSTABLE["duration_s"] / sa["step_s"])

@@ -48,7 +48,7 @@ class ControllerNode:
                T.T_CURRENT: check_finite(T.T_CURRENT, ("position",))}
         self.ls = LockstepNode(bus, node_name(group), self.h_ns, n_steps, {t: T.codec(t, hm) for t in ins},
                                [Phase("control", ins, self._control)], val, diag_extra=self._stats)
-        self.pub = self.ls.node.create_publisher(T.t_voltage(group), msgs.JOINT_STATE, QOS_LOCKSTEP)
+        self.pub = self.ls.create_publisher(T.t_voltage(group), msgs.JOINT_STATE, QOS_LOCKSTEP)
         self.codec = T.codec(T.t_voltage(group), self.names)
         self.ls.declare_ready()
 

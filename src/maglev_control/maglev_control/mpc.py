@@ -17,13 +17,18 @@ Design (Pannocchia et al., offset-free MPC tutorial; Maeder & Morari 2007):
    ~3x more OSQP iterations here: the conditioning moves into the constraint matrix.)
 5. Fast path (``qp_mode: auto``): V* = -H^-1 F e_0 (= the LQR sequence). If V* satisfies every constraint it is the
    optimum of the convex QP (it minimises the objective over a superset of the feasible set), so
-   it is used without calling OSQP. Otherwise the group's QPs are solved as one block-diagonal
-   OSQP problem (sparsity fixed at setup; only q, l, u change); half magnets whose own V* was
-   feasible keep V* (the blocks are independent, so V* is their exact optimum).
-6. Solver failure (status not solved / solved inaccurate, or non-finite solution): fallback is the
-   saturated LQR move u = clip(u0 + u_s - K e_0, -u_max, u_max) for the whole group. It needs no
-   history, is always defined and is the MPC's own unconstrained first move, so it only differs
-   from the QP where the voltage bound is active. Failures are counted in ``stats``.
+   it is used without calling OSQP. The group's QP is block diagonal (one independent block per
+   half magnet, no coupling in cost or constraints), so its optimum is the set of the blocks'
+   optima: half magnets whose own V* is feasible keep V* (their exact optimum), and only the
+   others' blocks are solved, each as its own small OSQP problem (sparsity fixed at setup; only
+   q, l, u change; warm-started from that block's shifted previous solution).  At 600 km/h on
+   the elastic guideway ~2 of 16 blocks need a solve on a constrained step; one OSQP problem
+   over all 16 converged at the pace of the slowest block (~6x the solve time).
+6. Solver failure of a block (status not solved / solved inaccurate, or non-finite solution):
+   fallback is that half magnet's saturated LQR move u = clip(u0 + u_s - K e_0, -u_max, u_max).
+   It needs no history, is always defined and is the MPC's own unconstrained first move, so it
+   only differs from the QP where the voltage bound is active. ``stats['failures']`` counts the
+   steps with a failed block, ``stats['fallback_moves']`` the half magnets that fell back.
 
 The applied voltage is finally clipped to [-u_max, u_max] (OSQP's solution may exceed a bound by
 its tolerance), and the observer is propagated with the voltage actually applied.
@@ -172,6 +177,7 @@ class MPCGroup:
         self._T_0 = T_r * r[:, None]          # (n, 4): fixed set-point part
         self._build_constraints()
         self._setup_osqp()
+        self._setup_fast_path()
         # first-order low-pass of the disturbance estimate used by the target calculation
         # (0 = no filter): the state estimate still uses the fast d, but the steady-state target
         # only follows slow disturbances, so the magnet does not cancel the primary-spring force
@@ -179,9 +185,9 @@ class MPCGroup:
         fc = params.target_filter_hz
         self._alpha_d = 1.0 if fc <= 0 else 1.0 - float(np.exp(-2 * np.pi * fc * params.Ts_s))
         self.d_target = np.zeros(n)
-        self._last = None  # (V, y) of the previous successful QP solve, for the warm start
+        self._last = None  # {block: (V, y)} of the previous step's successful block solves (warm start)
         self.last_V = np.zeros((n, N))
-        self.stats = dict(steps=0, qp_solves=0, unconstrained_steps=0, failures=0,
+        self.stats = dict(steps=0, qp_solves=0, block_solves=0, refined=0, unconstrained_steps=0, failures=0,
                           inaccurate=0, fallback_moves=0, solve_time_s=0.0, step_time_s=0.0,
                           max_iter=0, last_status="none")
 
@@ -204,23 +210,53 @@ class MPCGroup:
         self.nc = self.Ac.shape[1]
 
     def _setup_osqp(self) -> None:
-        """One block-diagonal OSQP problem for the group (fixed sparsity)."""
-        p = self.params
+        """Per-block OSQP problems (created on first use: most blocks rarely need one)."""
         # Per-block cost scaling leaves each (independent) block's optimum unchanged and brings
         # the Hessian to O(1) for OSQP's termination criteria.
         self._scale = 1.0 / np.mean(np.diagonal(self.qp.H, axis1=1, axis2=2), axis=1)
-        Pblk = sp.block_diag([sp.csc_matrix(np.triu(self.qp.H[j] * self._scale[j]))
-                              for j in range(self.n)], format="csc")
-        Ablk = sp.block_diag([sp.csc_matrix(self.Ac[j]) for j in range(self.n)], format="csc")
-        self._solver = osqp.OSQP()
-        nv = self.n * self.N
-        lo = np.full(self.n * self.nc, -1.0)
-        hi = np.full(self.n * self.nc, 1.0)
-        self._solver.setup(Pblk, np.zeros(nv), Ablk, lo, hi, warm_starting=True,
-                           polishing=p.osqp_polishing, verbose=False, eps_abs=p.osqp_eps_abs,
-                           eps_rel=p.osqp_eps_rel, max_iter=p.osqp_max_iter, rho=p.osqp_rho,
-                           adaptive_rho_interval=25)
-        self._polishing = p.osqp_polishing
+        self._solvers: list = [None] * self.n
+        self._polish_set = np.zeros(self.n, dtype=bool)
+        # constraint rows of V that are not the identity (the first N rows are the voltage moves)
+        self._Ac_rest = np.ascontiguousarray(self.Ac[:, self.N:, :])
+
+    def _setup_fast_path(self) -> None:
+        """One stacked linear map from ``[e0, δ]`` (n, 4) to everything a step needs.
+
+        Rows (per half magnet): V* (N), the free response of the constrained outputs (current,
+        and the gap if the window is on; (nc - N)), and those outputs' response to V*
+        (``Ac_rest V*``; (nc - N)).  One batched matmul replaces five einsums.
+        """
+        qp, N = self.qp, self.N
+        K_aug = np.concatenate([qp.K_N, qp.K_Nd[..., None]], axis=2)                  # (n, N, 4)
+        free = [np.concatenate([qp.Phi[:, :, IDX_CURRENT, :], qp.Lam[:, :, IDX_CURRENT, None]], axis=2)]
+        base = [self.model.i0]
+        if self.params.gap_window_enable:
+            free.append(np.concatenate([qp.Phi[:, :, IDX_GAP, :], qp.Lam[:, :, IDX_GAP, None]], axis=2))
+            base.append(self.model.s0)
+        free = np.concatenate(free, axis=1)                                            # (n, nc-N, 4)
+        pred = -np.matmul(self._Ac_rest, K_aug)                                        # (n, nc-N, 4)
+        self._W_step = np.ascontiguousarray(np.concatenate([-K_aug, free, pred], axis=1))
+        self._n_rest = self.nc - N
+        self._neg_u_max = -self.model.u_max
+        # absolute offset of the constrained outputs: i0 (+ s0), repeated over the horizon
+        self._base_abs = base
+        # which target component sits under each rest row (current, gap)
+        self._xs_rest_idx = [IDX_CURRENT] + ([IDX_GAP] if self.params.gap_window_enable else [])
+
+    def _block_solver(self, j: int):
+        """OSQP problem of half magnet ``j``'s block (same settings as one joint problem)."""
+        s = self._solvers[j]
+        if s is None:
+            p = self.params
+            s = osqp.OSQP()
+            s.setup(sp.csc_matrix(np.triu(self.qp.H[j] * self._scale[j])), np.zeros(self.N),
+                    sp.csc_matrix(self.Ac[j]), np.full(self.nc, -1.0), np.full(self.nc, 1.0),
+                    warm_starting=True, polishing=p.osqp_polishing, verbose=False,
+                    eps_abs=p.osqp_eps_abs, eps_rel=p.osqp_eps_rel, max_iter=p.osqp_max_iter,
+                    rho=p.osqp_rho, adaptive_rho_interval=25)
+            self._solvers[j] = s
+            self._polish_set[j] = p.osqp_polishing
+        return s
 
     # ---------------------------------------------------------------- public API
     def lqr_gain(self) -> np.ndarray:
@@ -271,19 +307,23 @@ class MPCGroup:
         """
         t0 = time.perf_counter()
         m, n = self.model, self.n
-        cols = [np.asarray(s_meas, float) - m.s0, np.asarray(i_meas, float) - m.i0]
+        y = np.empty((n, 3 if self.observer.use_acceleration else 2))
+        y[:, 0] = np.asarray(s_meas, float) - m.s0
+        y[:, 1] = np.asarray(i_meas, float) - m.i0
         if self.observer.use_acceleration:
-            cols.append(np.broadcast_to(np.asarray(a_meas, float), (n,)))
-        xa = self.observer.correct(np.stack(cols, axis=1))
+            y[:, 2] = a_meas
+        xa = self.observer.correct(y)
         self.d_target += self._alpha_d * (xa[:, IDX_DIST] - self.d_target)
         x_s, u_s = self.target(self.d_target)
         e0 = xa[:, :NX] - x_s
         # the plant keeps the fast estimate d over the horizon; the target follows it slowly
         delta = xa[:, IDX_DIST] - self.d_target
-        # = the LQR sequence when delta = 0 (no target filter)
-        V_star = -np.einsum("nki,ni->nk", self.qp.K_N, e0) - self.qp.K_Nd * delta[:, None]
-        lo, hi = self._bounds(e0, x_s, u_s, delta)
-        z = np.einsum("nck,nk->nc", self.Ac, V_star)
+        e_aug = np.concatenate([e0, delta[:, None]], axis=1)
+        r = np.matmul(self._W_step, e_aug[:, :, None])[:, :, 0]
+        N, nr = self.N, self._n_rest
+        V_star = r[:, :N]                 # = the LQR sequence when delta = 0 (no target filter)
+        lo, hi = self._bounds_from(x_s, u_s, r[:, N:N + nr])
+        z = np.concatenate([V_star, r[:, N + nr:]], axis=1)   # Ac V*
         feasible = np.all((z >= lo) & (z <= hi), axis=1)
         if self.params.qp_mode == "auto" and feasible.all():
             V = V_star
@@ -291,7 +331,7 @@ class MPCGroup:
         else:
             V = self._solve_qp(e0, lo, hi, V_star, feasible, delta)
         du = u_s + V[:, 0]
-        u = np.clip(m.u0 + du, -m.u_max, m.u_max)
+        u = np.minimum(np.maximum(m.u0 + du, self._neg_u_max), m.u_max)
         self.observer.predict(u - m.u0)
         self.last_V = V
         self.stats["steps"] += 1
@@ -299,6 +339,15 @@ class MPCGroup:
         return u
 
     # ---------------------------------------------------------------- internals
+    def _bounds_from(self, x_s, u_s, free_rest):
+        """Bounds (n, nc) on Ac V from the target and the free response of the rest rows."""
+        N = self.N
+        off = np.empty((self.n, self.nc))
+        off[:, :N] = (self.model.u0 + u_s)[:, None]
+        for r, (ix, base) in enumerate(zip(self._xs_rest_idx, self._base_abs)):
+            off[:, N * (r + 1):N * (r + 2)] = (base + x_s[:, ix])[:, None] + free_rest[:, N * r:N * (r + 1)]
+        return self.c_lo - off, self.c_hi - off
+
     def _bounds(self, e0, x_s, u_s, delta=None):
         """Bounds (n, nc) on Ac V for the current state: absolute bounds minus the free response."""
         m, N = self.model, self.N
@@ -315,43 +364,73 @@ class MPCGroup:
         off = np.concatenate(off, axis=1)
         return self.c_lo - off, self.c_hi - off
 
+    def _refine(self, s, res):
+        """Re-solve a block whose polishing failed, 1000x tighter, warm-started from ``res``.
+
+        A lone block stops at OSQP's tolerance on its own residuals (in the joint problem the
+        other blocks kept it iterating far beyond): without a polished active set the first move
+        can then be off by ~1e-2 V; ADMM at 1e-3 of the tolerance brings it to < 1e-6 V.
+        """
+        p = self.params
+        self.stats["refined"] += 1
+        s.update_settings(eps_abs=p.osqp_eps_abs * 1e-3, eps_rel=p.osqp_eps_rel * 1e-3)
+        s.warm_start(x=res.x, y=res.y)
+        res2 = s.solve(raise_error=False)
+        s.update_settings(eps_abs=p.osqp_eps_abs, eps_rel=p.osqp_eps_rel)
+        return res2 if res2.info.status_val in _OK_STATUSES and res2.x is not None else res
+
     def _solve_qp(self, e0, lo, hi, V_star, feasible, delta=None) -> np.ndarray:
-        """Solve the group's block-diagonal QP; on failure return the (saturated) LQR sequence."""
+        """Solve the blocks that need it; a failed block gets its (saturated) LQR sequence."""
         grad = np.einsum("nki,ni->nk", self.qp.F, e0)
         if delta is not None:
             grad = grad + self.qp.F_d * delta[:, None]
-        q = (grad * self._scale[:, None]).ravel()
-        s = self._solver
-        s.update(q=q, l=lo.ravel(), u=hi.ravel())
-        # With every V* feasible (qp_mode 'always') the optimum has no active set, so polishing
-        # has nothing to do (and OSQP 1.1 would print a notice on every solve).
-        polish = self.params.osqp_polishing and not feasible.all()
-        if polish != self._polishing:
-            s.update_settings(polishing=polish)
-            self._polishing = polish
-        if self._last is not None:  # shifted previous solution, last move repeated
-            V_prev, y_prev = self._last
-            x0 = np.concatenate([V_prev[:, 1:], V_prev[:, -1:]], axis=1).ravel()
-            s.warm_start(x=x0, y=y_prev)
-        else:
-            s.warm_start(x=V_star.ravel(), y=np.zeros(self.n * self.nc))
+        q = grad * self._scale[:, None]
+        auto = self.params.qp_mode == "auto"
+        todo = np.flatnonzero(~feasible) if auto else np.arange(self.n)
+        V = V_star.copy()
+        last = self._last if self._last is not None else {}
+        solved: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        failed, worst_status, status_txt = 0, None, "solved"
+        st = self.stats
         t0 = time.perf_counter()
-        res = s.solve(raise_error=False)
-        self.stats["solve_time_s"] += time.perf_counter() - t0
-        self.stats["qp_solves"] += 1
-        self.stats["max_iter"] = max(self.stats["max_iter"], int(res.info.iter))
-        status = res.info.status_val
-        self.stats["last_status"] = res.info.status
-        x = None if res.x is None else np.asarray(res.x)
-        if status in _OK_STATUSES and x is not None and np.all(np.isfinite(x)):
-            if status == osqp.SolverStatus.OSQP_SOLVED_INACCURATE:
-                self.stats["inaccurate"] += 1
-            V = x.reshape(self.n, self.N).copy()
-            self._last = (V.copy(), np.asarray(res.y).copy())
-            if self.params.qp_mode == "auto":
-                V[feasible] = V_star[feasible]
-            return V
-        self.stats["failures"] += 1
-        self.stats["fallback_moves"] += int(np.count_nonzero(~feasible))
-        self._last = None
-        return V_star  # first move is clipped to the voltage bounds by step(): saturated LQR
+        for j in todo.tolist():
+            s = self._block_solver(j)
+            s.update(q=q[j], l=lo[j], u=hi[j])
+            # With V* feasible (qp_mode 'always') the optimum has no active set, so polishing
+            # has nothing to do (and OSQP 1.1 would print a notice on every solve).
+            polish = self.params.osqp_polishing and not feasible[j]
+            if polish != self._polish_set[j]:
+                s.update_settings(polishing=polish)
+                self._polish_set[j] = polish
+            prev = last.get(j)
+            if prev is not None:  # shifted previous solution, last move repeated
+                Vp, yp = prev
+                s.warm_start(x=np.concatenate([Vp[1:], Vp[-1:]]), y=yp)
+            else:
+                s.warm_start(x=V_star[j], y=np.zeros(self.nc))
+            res = s.solve(raise_error=False)
+            if polish and res.info.status_val == osqp.SolverStatus.OSQP_SOLVED and res.info.status_polish != 1:
+                res = self._refine(s, res)
+            st["max_iter"] = max(st["max_iter"], int(res.info.iter))
+            status = res.info.status_val
+            x = None if res.x is None else np.asarray(res.x)
+            if status in _OK_STATUSES and x is not None and np.all(np.isfinite(x)):
+                if status == osqp.SolverStatus.OSQP_SOLVED_INACCURATE:
+                    st["inaccurate"] += 1
+                    status_txt = res.info.status
+                V[j] = x
+                solved[j] = (x.copy(), np.asarray(res.y).copy())
+            else:
+                failed += 1
+                if worst_status is None:
+                    worst_status = res.info.status
+                # V[j] stays V*: its first move is clipped to the voltage bounds by step()
+        st["solve_time_s"] += time.perf_counter() - t0
+        st["qp_solves"] += 1
+        st["block_solves"] += int(todo.size)
+        st["last_status"] = worst_status if worst_status is not None else status_txt
+        if failed:
+            st["failures"] += 1
+            st["fallback_moves"] += failed
+        self._last = solved or None
+        return V

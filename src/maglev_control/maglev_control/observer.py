@@ -116,13 +116,14 @@ class KalmanObserver:
 
     def correct(self, y: np.ndarray) -> np.ndarray:
         """Measurement update with ``y`` (n, ny); returns the filtered estimate (n, 4)."""
-        innov = y - np.einsum("nyj,nj->ny", self.C, self.x_pred)
-        self.x_filt = self.x_pred + np.einsum("njy,ny->nj", self.L, innov)
+        # batched matmuls: several times faster than einsum for these (n, 4, ny) blocks
+        innov = y - np.matmul(self.C, self.x_pred[:, :, None])[:, :, 0]
+        self.x_filt = self.x_pred + np.matmul(self.L, innov[:, :, None])[:, :, 0]
         return self.x_filt
 
     def predict(self, du: np.ndarray) -> None:
         """Time update with the applied voltage deviation ``du`` (n,) [V]."""
-        self.x_pred = np.einsum("nij,nj->ni", self.Aa, self.x_filt) + self.Ba * du[:, None]
+        self.x_pred = np.matmul(self.Aa, self.x_filt[:, :, None])[:, :, 0] + self.Ba * du[:, None]
 
     def error_dynamics_eigs(self) -> np.ndarray:
         """Eigenvalues (n, 4) of the current-estimator error dynamics (I - L C) Aa."""

@@ -49,11 +49,10 @@ class GuidewayNode:
             [Phase("output", (), self._output), Phase("advance", (T.T_FORCE,), self._advance)],
             validators={T.T_FORCE: check_finite(T.T_FORCE, ("position", "velocity", "effort"))},
         )
-        node = self.ls.node
-        self.p_nodal = node.create_publisher(T.T_NODAL, msgs.JOINT_STATE, QOS_LOCKSTEP)
-        self.p_ring = node.create_publisher(T.T_RING, msgs.JOINT_STATE, QOS_LOCKSTEP)
-        self.p_mid = node.create_publisher(T.T_MIDSPAN, msgs.JOINT_STATE, QOS_LOCKSTEP)
-        self.p_loads = node.create_publisher(T.T_NODAL_LOADS, msgs.JOINT_STATE, QOS_LOCKSTEP)
+        self.p_nodal = self.ls.create_publisher(T.T_NODAL, msgs.JOINT_STATE, QOS_LOCKSTEP)
+        self.p_ring = self.ls.create_publisher(T.T_RING, msgs.JOINT_STATE, QOS_LOCKSTEP)
+        self.p_mid = self.ls.create_publisher(T.T_MIDSPAN, msgs.JOINT_STATE, QOS_LOCKSTEP)
+        self.p_loads = self.ls.create_publisher(T.T_NODAL_LOADS, msgs.JOINT_STATE, QOS_LOCKSTEP)
         self.ls.declare_ready()
 
     def _output(self, k: int, _inputs) -> None:

@@ -42,6 +42,8 @@ def register(sub) -> None:
                    help="processes mode: wait this long [s] for every node to appear")
     p.add_argument("--stall-timeout-s", type=float, default=5.0,
                    help="a node that acknowledges no step for this long [s] fails the run")
+    p.add_argument("--zenoh-express", action="store_true",
+                   help="processes mode: send each sample at once instead of letting Zenoh batch them")
     p.add_argument("--external", action="append", default=[], metavar="NODE",
                    help="processes mode: do not start this node (e.g. controller_node_2); start it by hand with "
                         "scripts/start_node.sh --scenario DIR/scenario.yaml (repeatable)")
@@ -125,7 +127,8 @@ def run_bus(sc: Scenario, out: Path, args, interrupted) -> tuple[dict, object]:
         res = launch.run_processes(sc, out, router=args.zenoh_router, domain_id=args.domain_id, overwrite=True,
                                    stall_timeout_s=args.stall_timeout_s,
                                    discovery_timeout_s=args.discovery_timeout_s,
-                                   external=tuple(args.external), interrupted=interrupted)
+                                   external=tuple(args.external), interrupted=interrupted,
+                                   zenoh_express=args.zenoh_express)
     if res.mcap.exists():
         summ = summary_from_mcap(res.mcap)
     else:

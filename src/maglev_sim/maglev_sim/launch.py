@@ -189,12 +189,13 @@ def run_processes(sc: Scenario, out: Path, router: str = "tcp/127.0.0.1:7447", d
                   overwrite: bool = False, stall_timeout_s: float = 5.0, discovery_timeout_s: float = 60.0,
                   log_dir: Path | None = None, external: tuple[str, ...] = (),
                   interrupted: Callable[[], str | None] | None = None,
-                  on_started: Callable[[dict], None] | None = None) -> LaunchResult:
+                  on_started: Callable[[dict], None] | None = None, zenoh_express: bool = False) -> LaunchResult:
     """Every node as its own OS process over Zenoh; the sim clock (with the recorder) first.
 
     ``external``: node names not started here (the user starts them by hand, e.g. with
     ``scripts/start_node.sh``; the clock waits ``discovery_timeout_s`` for them).
     ``on_started(pids)`` is called once every process is started ({name: pid}).
+    ``zenoh_express``: send each sample at once instead of letting Zenoh batch them.
     """
     from maglev_sim.bus.router import is_listening, parse_tcp_endpoint
 
@@ -212,6 +213,8 @@ def run_processes(sc: Scenario, out: Path, router: str = "tcp/127.0.0.1:7447", d
     logs = {}
 
     def start(name: str, cmd: list[str]) -> None:
+        if zenoh_express:
+            cmd = cmd + ["--zenoh-express"]
         logs[name] = open(log_dir / f"{name}.log", "wb")
         # own session: a terminal's Ctrl-C reaches only us, and we stop the run in order
         procs[name] = subprocess.Popen(cmd, stdout=logs[name], stderr=subprocess.STDOUT, env=env,

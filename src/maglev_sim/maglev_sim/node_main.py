@@ -42,6 +42,9 @@ def add_bus_args(p: argparse.ArgumentParser) -> None:
                    help="middleware (default zenoh, speaking the rmw_zenoh wire format)")
     p.add_argument("--zenoh-router", default=None, help="Zenoh router endpoint (default tcp/127.0.0.1:7447)")
     p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: environment, else 0)")
+    p.add_argument("--zenoh-express", action="store_true",
+                   help="send every sample at once instead of letting Zenoh batch them (measured slower here: "
+                        "a node's burst of publications then costs one system call each)")
     p.add_argument("--connect-timeout-s", type=float, default=60.0,
                    help="keep retrying to reach the router for this long [s] (default 60)")
 
@@ -60,14 +63,15 @@ def make_parser(node_name: str, extra_args=()) -> argparse.ArgumentParser:
 
 
 def connect_bus(backend: str, domain_id: int | None, router: str | None, timeout_s: float,
-                should_stop: Callable[[], bool] = lambda: False):
+                should_stop: Callable[[], bool] = lambda: False, express: bool = False):
     """Open the bus, retrying while the router is not up yet (ConnectionError after ``timeout_s``)."""
     from maglev_sim.bus import create_bus
 
+    kw = {"express": express} if backend == "zenoh" else {}
     deadline = time.monotonic() + max(0.0, timeout_s)
     while True:
         try:
-            return create_bus(backend, domain_id=domain_id, router=router)
+            return create_bus(backend, domain_id=domain_id, router=router, **kw)
         except ConnectionError:
             if time.monotonic() > deadline or should_stop():
                 raise
@@ -101,7 +105,7 @@ def run_node(node_name: str, build: Callable, argv: list[str] | None = None, ext
         return 2
     try:
         bus = connect_bus(args.backend, args.domain_id, args.zenoh_router, args.connect_timeout_s,
-                          lambda: bool(stop_requested))
+                          lambda: bool(stop_requested), express=args.zenoh_express)
     except (ConnectionError, ValueError) as exc:
         print(f"{node_name}: error: {exc}", file=sys.stderr)
         return 1

@@ -124,6 +124,8 @@ class NodeCounters:
 
     steps: int = 0
     compute_s: float = 0.0
+    #: part of compute_s spent in publish calls (serialisation is in the phase, transport here)
+    publish_s: float = 0.0
     wait_s: float = 0.0
     messages_in: int = 0
     phase_s: dict = field(default_factory=dict)
@@ -190,6 +192,10 @@ class LockstepNode:
             bus.watch_nodes(self._on_node_event)
         self._Header = msgs.msg_class(HEADER)
         self._ctl_sub_declared = False
+
+    def create_publisher(self, topic: str, msg_type: str, qos=QOS_LOCKSTEP) -> "_TimedPublisher":
+        """A publisher of this node whose publish time is counted in ``counters.publish_s``."""
+        return _TimedPublisher(self.node.create_publisher(topic, msg_type, qos), self.counters)
 
     def declare_ready(self) -> None:
         """Declare the control subscription: the clock counts this node as discovered from now on.
@@ -279,7 +285,8 @@ class LockstepNode:
         (finished, failed or stopped by the clock)."""
         t0 = time.perf_counter()
         self.bus.spin_once(timeout_s if not self._ready() else 0.0)
-        self.counters.wait_s += time.perf_counter() - t0
+        if self.counters.first_grant_wall_s is not None:  # waiting for discovery is not run time
+            self.counters.wait_s += time.perf_counter() - t0
         while self.failure is None and self.stop_cmd is None and self._ready():
             self._run_phase()
         if self.finished and not self._final_diag_sent:
@@ -344,6 +351,20 @@ class LockstepNode:
 
     def destroy(self) -> None:
         self.node.destroy()
+
+
+class _TimedPublisher:
+    def __init__(self, pub, counters: NodeCounters) -> None:
+        self.pub, self.counters = pub, counters
+        self.topic, self.msg_type = pub.topic, pub.msg_type
+
+    def publish_cdr(self, data: bytes) -> None:
+        t0 = time.perf_counter()
+        self.pub.publish_cdr(data)
+        self.counters.publish_s += time.perf_counter() - t0
+
+    def publish(self, msg: Any) -> None:
+        self.publish_cdr(msgs.serialize(msg, self.msg_type))
 
 
 def check_finite(topic: str, fields: tuple[str, ...]):

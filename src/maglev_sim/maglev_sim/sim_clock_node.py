@@ -56,7 +56,8 @@ def main(argv: list[str] | None = None) -> int:
     endpoint = args.zenoh_router or DEFAULT_ROUTER
     try:
         router = ensure_router(endpoint)
-        bus = create_bus(args.backend, domain_id=args.domain_id, router=endpoint)
+        kw = {"express": args.zenoh_express} if args.backend == "zenoh" else {}
+        bus = create_bus(args.backend, domain_id=args.domain_id, router=endpoint, **kw)
     except (ConnectionError, ValueError) as exc:
         print(f"sim_clock: error: cannot reach or embed the Zenoh router at {endpoint}: {exc}", file=sys.stderr)
         return 1

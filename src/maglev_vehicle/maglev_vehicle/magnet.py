@@ -98,6 +98,22 @@ class MagnetModel:
         self.eddy_conductance_s = (col(lambda kp: kp.eddy_time_constant_s) * 2.0 * s_ref
                                    / (MU0 * self.gap_area_m2)) * p.eddy_currents
         self._den = self.turns ** 2 + self.eddy_conductance_s * self.resistance_ohm
+        self._hot = self._hot_constants()
+
+    def _hot_constants(self) -> dict[str, Any]:
+        """Per-half-magnet products of the hot path, formed once.
+
+        Each is the left part of an expression in :meth:`_permeance` / :meth:`_mmf` as Python
+        evaluates it left to right (e.g. ``MU0 * A / s`` is ``(MU0 * A) / s``), so the fused
+        :meth:`evaluate` gives bit-identical numbers to the public methods.
+        """
+        p = self.params
+        A, w, r = self.gap_area_m2, self._fr_w, self._fr_r
+        return dict(
+            mu0A=MU0 * A, mu0w_pi=MU0 * w / np.pi, pir=np.pi * r, neg_mu0A=-MU0 * A, mu0wr=MU0 * w * r,
+            s_lo=float(p.gap_clip_min_m), s_hi=float(p.gap_clip_max_m), neg_umax=-self.u_max_v,
+            b_max=p.b_mu_max_t, c_a=p.c_a, c_b=p.c_b, mu_i1=p.mu_i - 1.0, n1=p.n_exp - 1.0,
+            eddy=bool(p.eddy_currents), saturation=bool(p.saturation))
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -199,6 +215,59 @@ class MagnetModel:
         if u is None or not self.params.eddy_currents:
             return H / self.turns
         return (self.turns * H + self.eddy_conductance_s * self._clip_u(u)) / self._den
+
+    def evaluate(self, phi: np.ndarray, s: np.ndarray, u: np.ndarray, i_max: float | None = None,
+                 u_current: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """Force, flux rate and (optionally) the coil current at one state, in one pass.
+
+        The hot path of the vehicle integrator: the permeance and the MMF are evaluated once
+        and shared by :meth:`force`, the chopper's current limit and :meth:`rhs` (which would
+        each evaluate them again).  Same numbers as those methods, bit for bit.
+
+        Parameters
+        ----------
+        phi : (n,) float array, core flux [Wb]
+        s : (n,) float array, air gap [m] (clipped here like everywhere)
+        u : (n,) float array, voltage the controller asks for [V]
+        i_max : chopper current limit [A], or None for no limit.  Where the static current
+            ``H/N`` is at 0 or at ``i_max`` the chopper applies at most the voltage that holds it
+            (``R i``), as :meth:`maglev_vehicle.subsystem.VehicleSubsystem.chopper`.
+        u_current : (n,) voltage [V] for the eddy-current term of the returned current
+            (:meth:`current` with ``u``), or None to skip the current.
+
+        Returns
+        -------
+        F : (n,) force [N];  phid : (n,) dΦ/dt [Wb/s];  i : (n,) current [A] or None
+        """
+        c = self._hot
+        phi = np.asarray(phi, dtype=float)
+        sc = np.minimum(np.maximum(s, c["s_lo"]), c["s_hi"])
+        ppar = 0.5 * (c["mu0A"] / sc + c["mu0w_pi"] * np.log1p(c["pir"] / sc)) + self.leakage_permeance_h
+        dp = 0.5 * (c["neg_mu0A"] / sc ** 2 - c["mu0wr"] / (sc * (sc + c["pir"])))
+        phi2 = phi ** 2
+        F = -phi2 * dp / (2.0 * ppar ** 2)
+        H = phi / ppar
+        if c["saturation"]:
+            b = phi / self.iron_area_m2
+            x = np.abs(b) / c["b_max"]
+            den = 1.0 + c["c_b"] * x + x ** c["n1"] * x
+            mur = 1.0 + (c["mu_i1"] + c["c_a"] * x) / den
+            H = H + self.iron_path_length_m * (b / (MU0 * mur))
+        if i_max is not None:
+            i_s = H / self.turns
+            hold = self.resistance_ohm * np.minimum(np.maximum(i_s, 0.0), i_max)
+            u = np.where(i_s <= 0.0, np.maximum(u, hold), u)
+            u = np.where(i_s >= i_max, np.minimum(u, hold), u)
+        uc = np.minimum(np.maximum(u, c["neg_umax"]), self.u_max_v)
+        phid = (self.turns * uc - self.resistance_ohm * H) / self._den
+        i = None
+        if u_current is not None:
+            if c["eddy"]:
+                ucc = np.minimum(np.maximum(u_current, c["neg_umax"]), self.u_max_v)
+                i = (self.turns * H + self.eddy_conductance_s * ucc) / self._den
+            else:
+                i = H / self.turns
+        return F, phid, i
 
     def flux_linkage(self, state: Any, s: Any = None) -> np.ndarray:
         """Flux linkage ``ψ = N Φ`` [Wb] of the coil, (n,)."""

@@ -120,18 +120,28 @@ class VehicleSubsystem:
 
         Returns (q̇, q̈, Φ̇, F, s, ṡ), each an array.
         """
+        qdd, phid, F, s, sd, _ = self._rhs(t, q, qd, phi, u, w_fap, wdot_fap)
+        return qd, qdd, phid, F, s, sd
+
+    def _rhs(self, t, q, qd, phi, u, w_fap, wdot_fap, u_current=None):
+        """(q̈, Φ̇, F, s, ṡ, i): one fused magnet evaluation (:meth:`MagnetModel.evaluate`);
+        ``i`` is the coil current for ``u_current`` (None: not computed)."""
         mech = self.mech
         s = self.s_des + mech.C_fap @ q - w_fap
         sd = mech.C_fap @ qd - wdot_fap
-        F = self.mag.force(phi, s)
-        if self.i_max is not None:
-            u = self.chopper(phi, s, u)
+        F, phid, i = self.mag.evaluate(phi, s, u, self.i_max, u_current)
         qdd = mech.accelerations(q, qd, F)
-        fe = self._f_ext(t)
-        if fe is not None:
-            qdd = qdd + mech.solve_mass(fe)
-        phid = self.mag.rhs(phi, u, s, sd)
-        return qd, qdd, phid, F, s, sd
+        if self._loads:
+            fe = self._f_ext(t)
+            if fe is not None:
+                qdd = qdd + mech.solve_mass(fe)
+        return qdd, phid, F, s, sd, i
+
+    def _rhs_stacked(self, t, y, u, w_fap, wdot_fap):
+        """d/dt of the stacked state ``y = [q, q̇, Φ]`` (the RK4 stages work on one vector)."""
+        n = self.mech.n_dof
+        qdd, phid, *_ = self._rhs(t, y[:n], y[n:2 * n], y[2 * n:], u, w_fap, wdot_fap)
+        return np.concatenate((y[n:2 * n], qdd, phid))
 
     # ------------------------------------------------------------------ protocol
     def output(self, k: int, rail) -> VehicleOutputs:
@@ -142,14 +152,17 @@ class VehicleSubsystem:
         xf = self.x_front(k)
         x_fap = xf + mech.fap_x_m
         x_gmu = xf + mech.gmu_x_m
-        w_f, wx_f, wt_f = rail.rail_at(x_fap)
-        w_g, wx_g, wt_g = rail.rail_at(x_gmu)
+        n_hm = mech.n_hm
+        # FAPs and GMUs in one interpolation (pointwise, so the same numbers as two calls)
+        w_a, wx_a, wt_a = rail.rail_at(np.concatenate((x_fap, x_gmu)))
+        w_f, wx_f, wt_f = w_a[:n_hm], wx_a[:n_hm], wt_a[:n_hm]
+        w_g, wx_g, wt_g = w_a[n_hm:], wx_a[n_hm:], wt_a[n_hm:]
         wdot_f = wt_f + self.v * wx_f
         self._rail_k = (w_f, wdot_f)
-        _, qdd, phid, F, s, sd = self.derivatives(t, self.q, self.qd, self.phi, self.u_prev, w_f, wdot_f)
+        qdd, phid, F, s, sd, current = self._rhs(t, self.q, self.qd, self.phi, self.u_prev, w_f, wdot_f,
+                                                 u_current=self.u_prev)
         z_fap = self.s_des + mech.C_fap @ self.q
         z_gmu = self.s_des + mech.C_gmu @ self.q
-        current = self.mag.current(self.phi, s, s_dot=sd, u=self.u_prev)
         return VehicleOutputs(
             k=k, t_s=t, x_front_m=xf, speed_m_s=self.v, x_fap_m=x_fap, x_gmu_m=x_gmu,
             z_fap_m=z_fap, zd_fap_m_s=mech.C_fap @ self.qd, z_gmu_m=z_gmu,
@@ -167,22 +180,21 @@ class VehicleSubsystem:
         w0, wdot = self._rail_k
         t0 = k * self.h
         dt = self.h / self.substeps
-        q, qd, phi = self.q, self.qd, self.phi
-        f = self.derivatives
+        n = self.mech.n_dof
+        y = np.concatenate((self.q, self.qd, self.phi))
+        f = self._rhs_stacked
         for j in range(self.substeps):
             ta = t0 + j * dt
             # rail extrapolated linearly from t_k: the coupling's only approximation here
             wa = w0 + wdot * (ta - t0)
             wm = wa + wdot * (0.5 * dt)
             wb = wa + wdot * dt
-            k1 = f(ta, q, qd, phi, u, wa, wdot)
-            k2 = f(ta + 0.5 * dt, q + 0.5 * dt * k1[0], qd + 0.5 * dt * k1[1], phi + 0.5 * dt * k1[2], u, wm, wdot)
-            k3 = f(ta + 0.5 * dt, q + 0.5 * dt * k2[0], qd + 0.5 * dt * k2[1], phi + 0.5 * dt * k2[2], u, wm, wdot)
-            k4 = f(ta + dt, q + dt * k3[0], qd + dt * k3[1], phi + dt * k3[2], u, wb, wdot)
-            q = q + dt / 6.0 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
-            qd = qd + dt / 6.0 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
-            phi = phi + dt / 6.0 * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2])
-        self.q, self.qd, self.phi = q, qd, phi
+            k1 = f(ta, y, u, wa, wdot)
+            k2 = f(ta + 0.5 * dt, y + 0.5 * dt * k1, u, wm, wdot)
+            k3 = f(ta + 0.5 * dt, y + 0.5 * dt * k2, u, wm, wdot)
+            k4 = f(ta + dt, y + dt * k3, u, wb, wdot)
+            y = y + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        self.q, self.qd, self.phi = y[:n].copy(), y[n:2 * n].copy(), y[2 * n:].copy()
         self.u_prev = u.copy()
         self._rail_k = None
         self.k += 1

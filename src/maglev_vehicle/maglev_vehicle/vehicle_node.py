@@ -61,10 +61,9 @@ class VehicleNode:
         self.ls = LockstepNode(bus, NODE_NAME, self.h_ns, n_steps, subs,
                                [Phase("output", (T.T_NODAL, T.T_RING), self._output),
                                 Phase("advance", tuple(vtopics), self._advance)], validators)
-        node = self.ls.node
         out_topics = (T.T_GAP_GMU, T.T_MOTION_GMU, T.T_CURRENT, T.T_FORCE, T.T_GAP_FAP, T.T_MOTION_FAP,
                       T.T_RAIL_GMU, T.T_RAIL_FAP, T.T_STATE, T.T_FLUX)
-        self.pubs = {t: node.create_publisher(t, msgs.JOINT_STATE, QOS_LOCKSTEP) for t in out_topics}
+        self.pubs = {t: self.ls.create_publisher(t, msgs.JOINT_STATE, QOS_LOCKSTEP) for t in out_topics}
         self.codecs = {t: T.codec(t, self.state_names if t == T.T_STATE else self.hm) for t in out_topics}
         self.ls.declare_ready()
 

@@ -43,11 +43,15 @@ class ClosedLoop:
         return [(float(wn[i] / (2 * np.pi)), float(zeta[i])) for i in order[:n]]
 
 
-def plant_matrices(mech, magnets, s_des: float):
-    """Continuous plant: A (nx, nx), B (nx, h) for x = [q, q̇, ΔΦ] on a rigid rail."""
+def plant_matrices(mech, magnets, s_des: float, load_factor: float = 1.0):
+    """Continuous plant: A (nx, nx), B (nx, h) for x = [q, q̇, ΔΦ] on a rigid rail.
+
+    ``load_factor`` linearises the magnets at ``load_factor`` × their nominal forces (a heavier
+    or lighter vehicle than the controllers were designed for: a robustness check).
+    """
     from maglev_vehicle.stability import voltage_fed_state_matrix
 
-    lin = magnets.linearize(np.full(mech.n_hm, s_des), mech.F0)
+    lin = magnets.linearize(np.full(mech.n_hm, s_des), mech.F0 * load_factor)
     A = voltage_fed_state_matrix(mech, lin)
     n, h = mech.n_dof, mech.n_hm
     B = np.zeros((2 * n + h, h))
@@ -55,10 +59,14 @@ def plant_matrices(mech, magnets, s_des: float):
     return A, B, lin
 
 
-def closed_loop(mech, magnets, mpcs: list, groups: list[np.ndarray], Ts_s: float) -> ClosedLoop:
-    """Closed-loop transition matrix of the sampled system (unconstrained controllers)."""
+def closed_loop(mech, magnets, mpcs: list, groups: list[np.ndarray], Ts_s: float,
+                load_factor: float = 1.0) -> ClosedLoop:
+    """Closed-loop transition matrix of the sampled system (unconstrained controllers).
+
+    ``load_factor``: the plant's magnets linearised at that multiple of the design load.
+    """
     n, h = mech.n_dof, mech.n_hm
-    A, B, lin = plant_matrices(mech, magnets, mech.s_des_m)
+    A, B, lin = plant_matrices(mech, magnets, mech.s_des_m, load_factor)
     nx = A.shape[0]
     # exact ZOH discretisation
     M = np.zeros((nx + h, nx + h))
@@ -137,9 +145,9 @@ def closed_loop(mech, magnets, mpcs: list, groups: list[np.ndarray], Ts_s: float
     return ClosedLoop(Acl, eigs, float(np.max(np.abs(eigs))), Ts_s)
 
 
-def scenario_closed_loop(sc) -> ClosedLoop:
+def scenario_closed_loop(sc, load_factor: float = 1.0) -> ClosedLoop:
     from maglev_sim import bringup
 
     m = bringup.build_models(sc)
     mpcs = [bringup.build_mpc_group(sc, m.mech, m.magnets, m.mpc_params, idx, m.h_s) for idx in m.groups]
-    return closed_loop(m.mech, m.magnets, mpcs, m.groups, m.h_s)
+    return closed_loop(m.mech, m.magnets, mpcs, m.groups, m.h_s, load_factor)

@@ -393,23 +393,45 @@ class ZenohBus(Bus):
         """The domain's graph.
 
         ``query=False``: the cache kept by the liveliness subscriber (cheap,
-        live, may be incomplete right after construction).  ``query=True``:
-        an authoritative ``liveliness().get`` round trip to the router.
+        live; right after construction it may still lack the history).
+        ``query=True``: a ``liveliness().get`` round trip to the router, merged
+        with the cache.  A get from a client occasionally comes back empty
+        at once (seen with zenoh 1.10.2, ~1 in 3 first queries after a data
+        burst), so it is repeated while it lacks this session's own tokens
+        or finds nothing at all.
         """
+        with self._graph_lock:
+            cache = dict(self._graph)
         if not query:
-            with self._graph_lock:
-                return Graph(tuple(self._graph.values()))
-        ents = {}
-        for reply in self._session.liveliness().get(wire.liveliness_selector(self.domain_id), timeout=timeout_s):
-            ok = reply.ok
-            if ok is None:
-                continue
-            key = str(ok.key_expr)
-            try:
-                ents[key] = wire.parse_token(key)
-            except ValueError:
-                continue
-        return Graph(tuple(ents.values()))
+            return Graph(tuple(cache.values()))
+        own = self._own_tokens()
+        ents: dict[str, wire.Entity] = {}
+        deadline = time.monotonic() + timeout_s
+        for attempt in range(5):
+            ents = {}
+            remaining = max(0.05, deadline - time.monotonic())
+            for reply in self._session.liveliness().get(wire.liveliness_selector(self.domain_id), timeout=remaining):
+                ok = reply.ok
+                if ok is None:
+                    continue
+                key = str(ok.key_expr)
+                try:
+                    ents[key] = wire.parse_token(key)
+                except ValueError:
+                    continue
+            if ents and own <= ents.keys() or time.monotonic() > deadline:
+                break
+            time.sleep(0.02 * (attempt + 1))
+        with self._graph_lock:
+            cache = dict(self._graph)
+        return Graph(tuple({**cache, **ents}.values()))
+
+    def _own_tokens(self) -> set[str]:
+        out = set()
+        for node in list(self._nodes.values()):
+            out.add(node.token_key)
+            out.update(e.token_key for e in [*node._pubs, *node._subs])
+        return out
 
     def watch_nodes(self, callback: Callable[[str, str], None]) -> None:
         """Call ``callback(event, node_fqn)`` with event ``"up"``/``"down"`` from :meth:`spin_once`.

@@ -1,0 +1,534 @@
+#!/usr/bin/env python3
+"""Benchmark of the co-simulation on the machine it runs on (issue 7).
+
+Writes ``<out>/results.json`` and ``<out>/README.md`` (default ``bench/``):
+
+- real-time factor (simulated s per wall s) of the reference scenario (600 km/h, elastic, default
+  groups; 3 s, ``--quick`` 0.3 s) with the direct scheduler and, where they run, ``--mode single``
+  (in-process bus) and ``--mode processes`` (Zenoh);
+- where the time goes per step (guideway, vehicle + magnets, MPC per group and per QP block);
+- Zenoh one-way latency between two processes (loopback, embedded router on a free port,
+  JointState of 48 doubles) and the lock-step critical path (2 hops per step) as a multiple of it;
+- scaling of wall time and peak memory (each case in its own process) with track length, number
+  of controller groups, train length and beam modes;
+- the baseline "whole track as simultaneous beams" vs moving system boundaries, guideway only.
+
+Usage: ``python scripts/bench.py [--quick] [--out DIR]`` (env ``MAGLEV_BENCH_OUT`` also sets DIR).
+No number here is asserted anywhere; the smoke test only checks that the keys are there.
+"""
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import json
+import math
+import os
+import platform
+import resource
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+import traceback
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+SPEED_KMH = 600.0
+
+
+# ----------------------------------------------------------------------------- helpers
+def machine_info() -> dict:
+    cpu = "unknown"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {"cpu_model": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
+            "numpy": np.__version__, "platform": platform.platform(),
+            "date": _dt.datetime.now().isoformat(timespec="seconds"),
+            "load_avg_at_start": list(os.getloadavg())}
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def run_child(args: list[str], timeout_s: float) -> dict:
+    """Run ``bench.py --_child ...`` in a fresh interpreter; its last stdout line is JSON."""
+    cmd = [sys.executable, str(Path(__file__).resolve()), "--_child", *args]
+    try:
+        p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s, cwd=REPO)
+    except subprocess.TimeoutExpired:
+        return {"error": f"timeout after {timeout_s:.0f} s"}
+    lines = [ln for ln in p.stdout.splitlines() if ln.startswith("{")]
+    if p.returncode != 0 or not lines:
+        return {"error": f"exit {p.returncode}: {(p.stderr or p.stdout)[-800:]}"}
+    return json.loads(lines[-1])
+
+
+def maxrss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+# ----------------------------------------------------------------------------- direct runs
+def timed_loop(sc, keep_series: bool = False) -> dict:
+    """The scheduler's step loop (same calls, same order as ``run_single``) with per-part timers."""
+    from maglev_guideway.subsystem import GuidewayForces
+    from maglev_sim.cosim.scheduler import build_subsystems
+
+    t_setup = time.perf_counter()
+    m, gsub, vsub, csubs = build_subsystems(sc)
+    t_setup = time.perf_counter() - t_setup
+    pc = time.perf_counter
+    T = {"guideway_output": 0.0, "vehicle_output": 0.0, "guideway_advance": 0.0,
+         "guideway_midspan": 0.0, "vehicle_advance": 0.0}
+    t_mpc = [0.0] * len(csubs)
+    n_hm = m.mech.n_hm
+    t0 = pc()
+    k = -1
+    for k in range(m.n_steps):
+        a = pc(); rail = gsub.output(k); b = pc(); vo = vsub.output(k, rail); c = pc()
+        T["guideway_output"] += b - a
+        T["vehicle_output"] += c - b
+        volts = np.empty(n_hm)
+        for j, cs in enumerate(csubs):
+            d = pc()
+            co = cs.output(k, vo.gap_gmu_m, vo.zdd_gmu_m_s2, vo.current_a)
+            volts[co.indices] = co.voltage_v
+            t_mpc[j] += pc() - d
+        d = pc(); gsub.midspan(); e = pc()
+        gsub.advance(k, GuidewayForces(k, vo.x_fap_m, vo.speed_m_s, vo.force_n)); f = pc()
+        vsub.advance(k, volts); g = pc()
+        T["guideway_midspan"] += e - d
+        T["guideway_advance"] += f - e
+        T["vehicle_advance"] += g - f
+    wall = pc() - t0
+    n = max(k + 1, 1)
+    per_step = {key: v / n * 1e6 for key, v in T.items()}
+    stats = [dict(c.mpc.stats) for c in csubs]
+    groups = []
+    for j, (tm, st) in enumerate(zip(t_mpc, stats)):
+        groups.append({"group": j, "n_half_magnets": int(len(csubs[j].indices)),
+                       "us_per_step": tm / n * 1e6,
+                       "qp_steps": st["qp_solves"], "qp_blocks": st.get("block_solves", st["qp_solves"]),
+                       "us_per_qp_block": (st["solve_time_s"] / max(st.get("block_solves", st["qp_solves"]), 1)) * 1e6,
+                       "failures": st["failures"], "max_iter": st["max_iter"]})
+    guideway = per_step["guideway_output"] + per_step["guideway_advance"] + per_step["guideway_midspan"]
+    vehicle = per_step["vehicle_output"] + per_step["vehicle_advance"]
+    mpc = sum(g["us_per_step"] for g in groups)
+    total = wall / n * 1e6
+    return {"steps": n, "sim_s": n * m.h_s, "wall_s": wall, "setup_s": t_setup, "rtf": n * m.h_s / wall,
+            "us_per_step": {"total": total, "guideway": guideway, "vehicle_magnets": vehicle, "mpc_all_groups": mpc,
+                            "scheduler_other": total - guideway - vehicle - mpc, **per_step},
+            "mpc_groups": groups,
+            "critical_path_us_per_step": per_step["vehicle_output"] + per_step["vehicle_advance"]
+            + max([g["us_per_step"] for g in groups] + [guideway])}
+
+
+def direct_rtf(duration_s: float) -> dict:
+    from maglev_sim.cosim.scheduler import run_single
+    from maglev_sim.scenario import Scenario
+
+    sc = Scenario(speed_kmh=SPEED_KMH, duration_s=duration_s, mode="single")
+    t0 = time.perf_counter()
+    r = run_single(sc, keep_series=False)
+    total = time.perf_counter() - t0
+    return {"sim_s": r.steps_done * r.models.h_s, "wall_s": r.wall_time_s, "wall_incl_setup_s": total,
+            "rtf": r.steps_done * r.models.h_s / r.wall_time_s, "stable": r.stable,
+            "qp_failures": [s["failures"] for s in r.controller_stats]}
+
+
+# ----------------------------------------------------------------------------- bus runs
+def launch_run(mode: str, duration_s: float, groups: str = "per-section") -> dict:
+    from maglev_sim import launch
+    from maglev_sim.scenario import Scenario
+
+    sc = Scenario(speed_kmh=SPEED_KMH, duration_s=duration_s, mode=mode, groups=groups)
+    with tempfile.TemporaryDirectory() as td:
+        t0 = time.perf_counter()
+        if mode == "single":
+            res = launch.run_single_nodes(sc, Path(td), overwrite=True)
+        else:
+            res = launch.run_processes(sc, Path(td), router=f"tcp/127.0.0.1:{free_port()}", overwrite=True)
+        total = time.perf_counter() - t0
+    sim = res.completed_steps * res.h_s
+    return {"status": res.status, "error": res.error, "completed_steps": res.completed_steps,
+            "n_steps": res.n_steps, "sim_s": sim, "wall_s": res.wall_time_s, "wall_incl_start_s": total,
+            "rtf": sim / res.wall_time_s if res.wall_time_s else None,
+            "n_processes": (len(res.processes) + 1) if res.processes else 1,
+            "counters": _jsonable(res.counters)}
+
+
+def _jsonable(x):
+    try:
+        return json.loads(json.dumps(x, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o)))
+    except (TypeError, ValueError):
+        return str(x)
+
+
+# ----------------------------------------------------------------------------- zenoh latency
+def zenoh_latency(n_msgs: int) -> dict:
+    """Ping-pong with an echo process; one-way latency = round trip / 2."""
+    from maglev_sim import msgs
+    from maglev_sim.bus import create_bus
+    from maglev_sim.bus.base import QOS_LOCKSTEP
+    from maglev_sim.jointstate_cdr import JointStateCodec
+
+    router = f"tcp/127.0.0.1:{free_port()}"
+    bus = create_bus("zenoh", router=router, embed_router=True, domain_id=0)
+    echo = None
+    try:
+        node = bus.create_node("bench_ping")
+        got: list[int] = []
+        node.create_subscription("/bench_pong", msgs.JOINT_STATE, lambda data: got.append(time.perf_counter_ns()),
+                                 QOS_LOCKSTEP, raw=True)
+        pub = node.create_publisher("/bench_ping", msgs.JOINT_STATE, QOS_LOCKSTEP)
+        echo = subprocess.Popen([sys.executable, str(Path(__file__).resolve()), "--_echo", router],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO)
+        if not pub.wait_for_subscribers(30.0):
+            raise RuntimeError("echo process did not subscribe within 30 s")
+        codec = JointStateCodec([f"hm{i:02d}" for i in range(48)])
+        payload = codec.encode(0, np.arange(48, dtype=float))
+        rtts = []
+        deadline = time.monotonic() + 30.0
+        warm = 50
+        while len(rtts) < n_msgs + warm and time.monotonic() < deadline:
+            got.clear()
+            t0 = time.perf_counter_ns()
+            pub.publish_cdr(payload)
+            while not got and time.monotonic() < deadline:
+                bus.spin_once(0.01)
+            if got:
+                rtts.append(got[0] - t0)
+        rtts = np.array(rtts[warm:], dtype=float) / 1e3
+        if rtts.size == 0:
+            raise RuntimeError("no echo received")
+        one = rtts / 2.0
+        return {"one_way_us_median": float(np.median(one)), "one_way_us_p90": float(np.percentile(one, 90)),
+                "one_way_us_min": float(one.min()), "round_trips": int(rtts.size), "payload_bytes": len(payload)}
+    finally:
+        if echo is not None:
+            echo.kill()
+            echo.wait()
+        bus.close()
+
+
+def echo_main(router: str) -> int:
+    from maglev_sim import msgs
+    from maglev_sim.bus import create_bus
+    from maglev_sim.bus.base import QOS_LOCKSTEP
+
+    bus = create_bus("zenoh", router=router, domain_id=0)
+    node = bus.create_node("bench_echo")
+    pub = node.create_publisher("/bench_pong", msgs.JOINT_STATE, QOS_LOCKSTEP)
+    node.create_subscription("/bench_ping", msgs.JOINT_STATE, lambda data: pub.publish_cdr(bytes(data)),
+                             QOS_LOCKSTEP, raw=True)
+    while True:
+        bus.spin_once(0.1)
+
+
+# ----------------------------------------------------------------------------- scaling cases
+def scenario_case(spec: dict) -> dict:
+    """One direct run in this (fresh) process: wall time, peak RSS, state sizes."""
+    from maglev_sim.cosim.scheduler import run_single
+    from maglev_sim.scenario import Scenario
+
+    rss0 = maxrss_mb()
+    sc = Scenario(mode="single", speed_kmh=SPEED_KMH, **spec)
+    t0 = time.perf_counter()
+    r = run_single(sc, keep_series=False)
+    total = time.perf_counter() - t0
+    gw = r.models.guideway
+    return {"spec": spec, "sim_s": r.steps_done * r.models.h_s, "wall_s": r.wall_time_s, "wall_incl_setup_s": total,
+            "rtf": r.steps_done * r.models.h_s / r.wall_time_s, "stable": r.stable,
+            "peak_rss_mb": maxrss_mb(), "rss_after_imports_mb": rss0,
+            "guideway_state_bytes": int(gw.nbytes), "n_ring_beams": int(gw.n_beams),
+            "n_groups": len(r.controller_stats), "n_half_magnets": int(r.models.mech.n_hm)}
+
+
+class AllBeamsGuideway:
+    """The baseline a user would otherwise build: every beam of the track simulated at once.
+
+    A :class:`maglev_guideway.guideway.Guideway` holding all ``ceil(track / L) + 1`` beams, never
+    recycled: the state grows with the track length (the moving-boundary ring keeps
+    ``n_required(train)`` beams, eq. 6-7).
+    """
+
+    def __init__(self, beam, track_length_m: float) -> None:
+        from maglev_guideway.guideway import Guideway
+
+        self.gw = Guideway(beam, int(math.ceil(track_length_m / beam.L)) + 1, first_beam=0)
+
+    def step(self, h: float, x0: np.ndarray, x1: np.ndarray, F: np.ndarray) -> None:
+        self.gw.step(h, x0, x1, F)
+
+    def output(self) -> np.ndarray:
+        return self.gw.nodal_state()
+
+
+def guideway_case(spec: dict) -> dict:
+    """Guideway only: a 48-force train at 600 km/h, ``n_steps`` steps, all-beams vs moving ring."""
+    import tracemalloc
+
+    from maglev_guideway.guideway import Guideway
+    from maglev_sim import bringup
+    from maglev_sim.scenario import Scenario
+
+    sc = Scenario(mode="single", speed_kmh=SPEED_KMH)
+    mech, _ = bringup.build_vehicle(sc)
+    beam, _ = bringup.build_guideway(sc, mech.length_m)
+    L_track, kind, n_steps = float(spec["track_m"]), spec["kind"], int(spec["n_steps"])
+    h, v = 1e-3, SPEED_KMH / 3.6
+    x_f = 0.5 * L_track + mech.length_m           # the train in the middle of the track
+    def make():
+        if kind == "all_beams":
+            return AllBeamsGuideway(beam, L_track).gw
+        return Guideway.for_train(beam, mech.length_m, first_beam=int(np.floor((x_f - mech.length_m) / beam.L)))
+
+    def drive(gw, steps):
+        for k in range(steps):
+            x0 = x_f + v * k * h + mech.fap_x_m
+            gw.step(h, x0, x0 + v * h, mech.F0)
+            gw.nodal_state()
+            if kind != "all_beams":
+                gw.update_boundaries(float(np.min(x0 + v * h)))
+
+    gw = make()
+    drive(gw, 5)                                   # discretisation cache, first-call costs
+    gw = make()
+    t0 = time.perf_counter()
+    drive(gw, n_steps)
+    wall = time.perf_counter() - t0
+    # memory in a separate pass: tracemalloc slows numpy calls several-fold
+    tracemalloc.start()
+    drive(make(), min(n_steps, 100))
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    return {"spec": spec, "us_per_step": wall / n_steps * 1e6, "n_beams": int(gw.n_beams),
+            "n_states": int(gw.n_states), "state_bytes": int(gw.nbytes), "tracemalloc_peak_kb": peak / 1024}
+
+
+# ----------------------------------------------------------------------------- main
+def run_bench(quick: bool, out: Path) -> dict:
+    t_start = time.perf_counter()
+    res: dict = {"quick": quick, "machine": machine_info(), "targets": {
+        "rtf_single_min": 10.0, "rtf_processes_min": 1.0, "lockstep_overhead_max_x_floor": 2.0,
+        "memory_10km_vs_1km_max_rel": 0.05}}
+    ref_s = 0.3 if quick else 3.0
+
+    def attempt(name, fn, *a, **kw):
+        t0 = time.perf_counter()
+        try:
+            val = fn(*a, **kw)
+        except Exception as exc:  # noqa: BLE001 - report, do not crash the benchmark
+            val = {"error": f"{type(exc).__name__}: {exc}", "traceback": traceback.format_exc()[-1500:]}
+        print(f"[bench] {name}: {time.perf_counter() - t0:.1f} s", flush=True)
+        return val
+
+    # reference scenario, direct scheduler
+    res["reference"] = {"scenario": {"speed_kmh": SPEED_KMH, "guideway": "elastic", "duration_s": ref_s,
+                                     "groups": "per-section"}}
+    res["reference"]["direct"] = attempt("direct", direct_rtf, ref_s)
+    res["breakdown"] = attempt("breakdown", _breakdown, 0.3 if quick else 1.0)
+    res["reference"]["mode_single"] = attempt("mode single", lambda: run_child(
+        ["launch", json.dumps({"mode": "single", "duration_s": ref_s})], 600))
+    res["reference"]["mode_processes"] = attempt("mode processes", lambda: run_child(
+        ["launch", json.dumps({"mode": "processes", "duration_s": ref_s})], 900))
+    res["zenoh_latency"] = attempt("zenoh latency", zenoh_latency, 300 if quick else 2000)
+    lat = res["zenoh_latency"].get("one_way_us_median")
+    bd = res["breakdown"]
+    if lat and "us_per_step" in bd:
+        floor = 2 * lat
+        res["lockstep"] = {"messaging_floor_us_per_step": floor,
+                           "critical_path_compute_us_per_step": bd["critical_path_us_per_step"],
+                           "compute_critical_path_x_floor": bd["critical_path_us_per_step"] / floor}
+        proc = res["reference"]["mode_processes"]
+        if proc.get("rtf"):
+            step_us = proc["wall_s"] / max(proc["completed_steps"], 1) * 1e6
+            over = step_us - bd["critical_path_us_per_step"]
+            res["lockstep"].update(processes_us_per_step=step_us, processes_overhead_us_per_step=over,
+                                   processes_overhead_x_floor=over / floor)
+
+    # scaling (each case a fresh process: peak RSS is per case)
+    lengths = (100.0, 1000.0) if quick else (1000.0, 10000.0)
+    v = SPEED_KMH / 3.6
+    res["scaling_track_length"] = [attempt(f"track {L:g} m", run_child, ["scenario", json.dumps(
+        {"duration_s": L / v})], 3000) | {"track_m": L} for L in lengths]
+    gdur = 0.1 if quick else 0.5
+    res["scaling_groups"] = [attempt(f"groups {g}", run_child, ["scenario", json.dumps(
+        {"duration_s": gdur, "groups": spec})], 900) | {"groups": spec, "n_groups": g}
+        for g, spec in ((1, "all"), (3, "per-section"), (6, "8"), (12, "4"), (48, "per-magnet"))]
+    res["scaling_groups_processes"] = (
+        [attempt(f"processes groups {g}", run_child, ["launch", json.dumps(
+            {"mode": "processes", "duration_s": gdur, "groups": spec})], 900) | {"groups": spec, "n_groups": g}
+         for g, spec in ((1, "all"), (3, "per-section"), (6, "8"), (12, "4"), (48, "per-magnet"))]
+        if not quick and res["reference"]["mode_processes"].get("status") == "completed"
+        else {"skipped": "quick mode" if quick else "mode processes did not complete for the reference"})
+    tdur = 0.1 if quick else 0.5
+    res["scaling_train_length"] = [attempt(f"train {name}", run_child, ["scenario", json.dumps(
+        {"duration_s": tdur, **({"vehicle_file": vf} if vf else {})})], 900) | {"sections": name}
+        for name, vf in ((3, None), (5, "shanghai_5sections"))]
+    res["scaling_beam_modes"] = [attempt(f"modes {nm}", run_child, ["scenario", json.dumps(
+        {"duration_s": tdur, "n_modes": nm})], 900) | {"n_modes": nm} for nm in (3, 6, 12)]
+    gsteps = 200 if quick else 1000
+    res["baseline_all_beams"] = [attempt(f"guideway {kind} {L:g} m", run_child, ["guideway", json.dumps(
+        {"track_m": L, "kind": kind, "n_steps": gsteps})], 900)
+        for L in (1000.0, 2000.0, 5000.0) for kind in ("all_beams", "moving_boundaries")]
+    res["bench_wall_s"] = time.perf_counter() - t_start
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "results.json").write_text(json.dumps(res, indent=1, default=str))
+    (out / "README.md").write_text(render_markdown(res))
+    return res
+
+
+def _breakdown(duration_s: float) -> dict:
+    from maglev_sim.scenario import Scenario
+
+    return timed_loop(Scenario(speed_kmh=SPEED_KMH, duration_s=duration_s, mode="single"))
+
+
+def _fmt(x, nd=2):
+    if x is None:
+        return "–"
+    if isinstance(x, float):
+        return f"{x:.{nd}f}"
+    return str(x)
+
+
+def _status(val: dict) -> str:
+    err = val.get("error")
+    status = val.get("status")
+    if err and status is None:
+        return "failed: " + " ".join(str(err).split())[:200]
+    if status not in (None, "completed"):
+        return f"{status}: " + " ".join(str(err).split())[:200]
+    return "ok"
+
+
+def render_markdown(r: dict) -> str:
+    m = r["machine"]
+    L = ["# Benchmark" + (" (quick)" if r["quick"] else ""), "",
+         "Written by `scripts/bench.py`" + (" --quick" if r["quick"] else "") + ". Numbers of this machine:", "",
+         "| machine | |", "|---|---|",
+         f"| CPU | {m['cpu_model']} |", f"| cores | {m['cores']} |", f"| Python | {m['python']} |",
+         f"| numpy | {m['numpy']} |", f"| date | {m['date']} |",
+         f"| load average at start | {', '.join(f'{x:.2f}' for x in m['load_avg_at_start'])} |", "",
+         "## Real-time factor of the reference scenario (600 km/h, elastic, default groups, "
+         f"{r['reference']['scenario']['duration_s']:g} s)", "",
+         "| runtime | RTF (sim s / wall s) | target | status |", "|---|---|---|---|"]
+    ref = r["reference"]
+    L.append(f"| direct scheduler (`run_single`) | {_fmt(ref['direct'].get('rtf'), 3)} | (≥ 10 for single) | {_status(ref['direct'])} |")
+    L.append(f"| `--mode single` (in-process bus) | {_fmt(ref['mode_single'].get('rtf'), 3)} | ≥ 10 | {_status(ref['mode_single'])} |")
+    L.append(f"| `--mode processes` (Zenoh) | {_fmt(ref['mode_processes'].get('rtf'), 3)} | ≥ 1 | {_status(ref['mode_processes'])} |")
+    bd = r["breakdown"]
+    if "us_per_step" in bd:
+        u = bd["us_per_step"]
+        L += ["", f"## Where the time goes per step (direct scheduler, {bd['sim_s']:g} s of the reference scenario)", "",
+              "| part | µs per step |", "|---|---|"]
+        for key in ("total", "guideway", "vehicle_magnets", "mpc_all_groups", "scheduler_other",
+                    "guideway_output", "guideway_advance", "guideway_midspan", "vehicle_output", "vehicle_advance"):
+            L.append(f"| {key} | {u[key]:.1f} |")
+        L += ["", "| MPC group | half magnets | µs per step | constrained steps | QP blocks solved | µs per QP block | failures |",
+              "|---|---|---|---|---|---|---|"]
+        for g in bd["mpc_groups"]:
+            L.append(f"| {g['group']} | {g['n_half_magnets']} | {g['us_per_step']:.1f} | {g['qp_steps']} | "
+                     f"{g['qp_blocks']} | {g['us_per_qp_block']:.0f} | {g['failures']} |")
+        L.append(f"\nCritical path per step if guideway and controllers ran in parallel: "
+                 f"{bd['critical_path_us_per_step']:.0f} µs (vehicle + max(guideway, slowest group)).")
+    zl = r["zenoh_latency"]
+    L += ["", "## Messaging floor (Zenoh, two processes, loopback)", ""]
+    if "one_way_us_median" in zl:
+        L += [f"One-way latency of a JointState of 48 doubles ({zl['payload_bytes']} B): median "
+              f"{zl['one_way_us_median']:.0f} µs, p90 {zl['one_way_us_p90']:.0f} µs, min {zl['one_way_us_min']:.0f} µs "
+              f"({zl['round_trips']} round trips)."]
+        ls = r.get("lockstep", {})
+        if ls:
+            L.append(f"Lock-step floor (2 hops per step): {ls['messaging_floor_us_per_step']:.0f} µs per step; the "
+                     f"compute critical path is {ls['compute_critical_path_x_floor']:.2f}× that floor.")
+            if "processes_overhead_x_floor" in ls:
+                L.append(f" `--mode processes`: {ls['processes_us_per_step']:.0f} µs per step, overhead beyond compute "
+                         f"{ls['processes_overhead_us_per_step']:.0f} µs = {ls['processes_overhead_x_floor']:.2f}× the "
+                         "floor (target ≤ 2×).")
+    else:
+        L.append(f"not measured: {_status(zl)}")
+    L += ["", "## Scaling (each case a fresh process; peak RSS includes the interpreter and libraries)", "",
+          "| case | sim s | wall s | RTF | peak RSS MB | guideway state B | ring beams | status |",
+          "|---|---|---|---|---|---|---|---|"]
+    def row(name, c):
+        L.append(f"| {name} | {_fmt(c.get('sim_s'))} | {_fmt(c.get('wall_s'))} | {_fmt(c.get('rtf'), 3)} | "
+                 f"{_fmt(c.get('peak_rss_mb'), 1)} | {_fmt(c.get('guideway_state_bytes'))} | {_fmt(c.get('n_ring_beams'))} | {_status(c)} |")
+    for c in r["scaling_track_length"]:
+        row(f"track {c['track_m'] / 1000:g} km", c)
+    tl = r["scaling_track_length"]
+    if all("peak_rss_mb" in c for c in tl) and len(tl) == 2:
+        rel = tl[1]["peak_rss_mb"] / tl[0]["peak_rss_mb"] - 1.0
+        tr = tl[1]["wall_s"] / tl[0]["wall_s"]
+        L.append(f"| → {tl[1]['track_m'] / tl[0]['track_m']:g}× the track: peak RSS {rel * 100:+.1f} % "
+                 f"(target within ±5 %), wall time ×{tr:.2f} | | | | | | | |")
+    for c in r["scaling_groups"]:
+        row(f"{c['n_groups']} controller groups (`{c['groups']}`)", c)
+    for c in r["scaling_train_length"]:
+        row(f"{c['sections']} sections", c)
+    for c in r["scaling_beam_modes"]:
+        row(f"{c['n_modes']} beam modes", c)
+    gp = r["scaling_groups_processes"]
+    if isinstance(gp, list):
+        L += ["", "| `--mode processes`, groups | RTF | processes | status |", "|---|---|---|---|"]
+        for c in gp:
+            L.append(f"| {c['n_groups']} | {_fmt(c.get('rtf'), 3)} | {_fmt(c.get('n_processes'))} | {_status(c)} |")
+    else:
+        L.append(f"\n`--mode processes` vs groups: skipped ({gp['skipped']}).")
+    L += ["", "## Baseline: whole track as simultaneous beams vs moving system boundaries (guideway only, 48 forces)", "",
+          "| track | model | beams | states | state bytes | µs per step | tracemalloc peak kB | status |",
+          "|---|---|---|---|---|---|---|---|"]
+    for c in r["baseline_all_beams"]:
+        s = c.get("spec", {})
+        L.append(f"| {_fmt(s.get('track_m', 0) / 1000, 0)} km | {s.get('kind', '?')} | {_fmt(c.get('n_beams'))} | "
+                 f"{_fmt(c.get('n_states'))} | {_fmt(c.get('state_bytes'))} | {_fmt(c.get('us_per_step'), 1)} | "
+                 f"{_fmt(c.get('tracemalloc_peak_kb'), 0)} | {_status(c)} |")
+    L += ["", f"Benchmark wall time: {r['bench_wall_s']:.0f} s.", ""]
+    return "\n".join(L)
+
+
+def child_main(kind: str, spec_json: str) -> int:
+    spec = json.loads(spec_json)
+    if kind == "scenario":
+        out = scenario_case(spec)
+    elif kind == "guideway":
+        out = guideway_case(spec)
+    elif kind == "launch":
+        out = launch_run(spec["mode"], spec["duration_s"], spec.get("groups", "per-section"))
+        out["peak_rss_mb"] = maxrss_mb()
+    else:
+        raise SystemExit(f"unknown child kind {kind!r}")
+    print(json.dumps(out, default=str), flush=True)
+    return 0
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="short cases (CI smoke test, ~2 min)")
+    ap.add_argument("--out", default=os.environ.get("MAGLEV_BENCH_OUT", str(REPO / "bench")),
+                    help="output directory (default bench/, or $MAGLEV_BENCH_OUT)")
+    ap.add_argument("--_child", nargs=2, help=argparse.SUPPRESS)
+    ap.add_argument("--_echo", help=argparse.SUPPRESS)
+    a = ap.parse_args(argv)
+    if a._echo:
+        return echo_main(a._echo)
+    if a._child:
+        return child_main(*a._child)
+    res = run_bench(a.quick, Path(a.out))
+    print(f"[bench] wrote {Path(a.out) / 'results.json'} and README.md in {res['bench_wall_s']:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
