@@ -420,7 +420,12 @@ def render_markdown(r: dict) -> str:
          "| machine | |", "|---|---|",
          f"| CPU | {m['cpu_model']} |", f"| cores | {m['cores']} |", f"| Python | {m['python']} |",
          f"| numpy | {m['numpy']} |", f"| date | {m['date']} |",
-         f"| load average at start | {', '.join(f'{x:.2f}' for x in m['load_avg_at_start'])} |", "",
+         f"| load average at start | {', '.join(f'{x:.2f}' for x in m['load_avg_at_start'])} |", ""]
+    if m["load_avg_at_start"][0] > (m["cores"] or 1):
+        L += [f"**The machine was shared** (load average {m['load_avg_at_start'][0]:.1f} on {m['cores']} cores when "
+              "the run started): every wall time below is inflated by the other processes; rerun on an idle "
+              "machine for the machine's own figures.", ""]
+    L += [
          "## Real-time factor of the reference scenario (600 km/h, elastic, default groups, "
          f"{r['reference']['scenario']['duration_s']:g} s)", "",
          "| runtime | RTF (sim s / wall s) | target | status |", "|---|---|---|---|"]

@@ -30,7 +30,9 @@ def _reference_target(A, B, E, d, r_gap):
 
 @pytest.mark.parametrize("mode,horizon", [("auto", 20), ("auto", 3), ("always", 20), ("always", 5)])
 def test_first_move_equals_lqr(mode, horizon):
-    over = dict(qp_mode=mode, horizon=horizon)
+    # observer trusting the gap less than the vehicle default, so that the random measurements
+    # below keep every move inside the bounds (the comparison is about the unconstrained law)
+    over = dict(qp_mode=mode, horizon=horizon, obs_sigma_gap_m=1e-5)
     if mode == "always":
         # OSQP tolerances tight enough for a 1e-6 V comparison (scaled problem, O(100 V) moves)
         over.update(osqp_eps_abs=1e-11, osqp_eps_rel=1e-11, osqp_max_iter=200000)

@@ -89,6 +89,87 @@ def make_summary(res) -> dict:
     return summ
 
 
+#: keys a vehicle_node parameter file may hold (mechanics, node, magnet model)
+VEHICLE_NODE_KEYS = ("vehicle_file", "payload_factor", "nominal_gap_m", "hold_stiffness_n_per_m",
+                     "chopper_current_max_a", "magnet")
+
+
+def _labelled(label: str, fn, *a, **kw):
+    """Call ``fn``; any error it raises on bad input becomes a ValueError starting with ``label``
+    (the file), so that the message names the file as well as the field, value and range."""
+    try:
+        return fn(*a, **kw)
+    except FileNotFoundError as exc:
+        raise ValueError(f"{label}: file not found ({exc.filename})") from None
+    except ValueError as exc:
+        msg = str(exc)
+        raise ValueError(msg if msg.startswith(str(label)) else f"{label}: {msg}") from None
+    except (TypeError, KeyError, AttributeError, IndexError) as exc:
+        # a value of the wrong shape (a list where a mapping belongs, ...) reached a constructor
+        raise ValueError(f"{label}: invalid content ({type(exc).__name__}: {exc})") from None
+
+
+def _number_option(name: str, value, lo: float, hi: float) -> None:
+    if value is not None and not (np.isfinite(value) and lo < value <= hi):
+        raise ValueError(f"option {name} = {value!r} is out of range ({lo:g}, {hi:g}]")
+
+
+def validate_inputs(sc: Scenario, args=None) -> dict:
+    """Check every parameter source of a run before anything starts (no directory, no process).
+
+    Builds what every node builds (vehicle topology and mechanics, magnet model, guideway
+    parameters, controller parameters, step size, groups) and reads every parameter file the
+    scenario names; returns ``{"h_s", "n_steps", "n_groups"}``.  Raises ValueError naming the
+    file (or option), the field, the value and the allowed range.
+    """
+    from maglev_control.params import MPCParams
+    from maglev_guideway.params import GuidewayParams, default_config_path as gw_default
+    from maglev_sim import bringup, launch
+    from maglev_sim.runtime import h_ns_of
+    from maglev_vehicle.magnet_params import MagnetParams
+    from maglev_vehicle.mechanics import PARAMS_FILE, VehicleMechanics, read_node_params
+
+    src = sc.source
+    for f in sc.vehicle_params:
+        raw = _labelled(f, read_node_params, f)
+        unknown = sorted(set(raw) - set(VEHICLE_NODE_KEYS))
+        if unknown:
+            raise ValueError(f"{f}: vehicle_node.{unknown[0]} = {raw[unknown[0]]!r}: unknown parameter "
+                             f"(allowed: {', '.join(VEHICLE_NODE_KEYS)})")
+        if "magnet" in raw:
+            _labelled(f, MagnetParams.from_yaml, f)
+        if set(raw) & {"vehicle_file", "payload_factor", "nominal_gap_m", "hold_stiffness_n_per_m"}:
+            _labelled(f, VehicleMechanics.from_params, f)
+    if sc.guideway_params is not None:
+        _labelled(sc.guideway_params, GuidewayParams.from_yaml, sc.guideway_params, E_factor=sc.E_factor)
+    if sc.controller_params is not None:
+        _labelled(sc.controller_params, MPCParams.from_yaml, sc.controller_params)
+    veh_label = (f"{src}: vehicle_file {sc.vehicle_file}" if sc.vehicle_file is not None
+                 else (sc.vehicle_params[0] if sc.vehicle_params else str(PARAMS_FILE)))
+    mech, _mag = _labelled(veh_label, bringup.build_vehicle, sc)
+    _labelled(sc.vehicle_params[0] if sc.vehicle_params else PARAMS_FILE, bringup.chopper_current_max_a, sc)
+    _labelled(sc.guideway_params or gw_default(), bringup.build_guideway, sc, mech.length_m)
+    mpc = _labelled(sc.controller_params or "controller_node.yaml", bringup.build_controller_params, sc)
+    h = _labelled(f"{src}: step_s", bringup.step_size, sc, mpc)
+    _labelled(f"{src}: step_s", h_ns_of, h)
+    _labelled(f"{src}: step_s", bringup.control_every, mpc, h)
+    groups = _labelled(f"{src}: groups", bringup.build_groups, sc, mech)
+    for ld in sc.section_loads:
+        if ld.section >= mech.n_sections:
+            raise ValueError(f"{src}: field 'section_loads[].section' = {ld.section} is out of range "
+                             f"[0, {mech.n_sections - 1}]")
+    if args is not None:
+        _number_option("--discovery-timeout-s", getattr(args, "discovery_timeout_s", None), 0.0, 86400.0)
+        _number_option("--stall-timeout-s", getattr(args, "stall_timeout_s", None), 0.0, 86400.0)
+        if getattr(args, "domain_id", None) is not None and not 0 <= args.domain_id <= 232:
+            raise ValueError(f"option --domain-id = {args.domain_id} is out of range [0, 232]")
+        known = set(launch.expected_nodes(len(groups)))
+        bad = sorted(set(getattr(args, "external", ()) or ()) - known)
+        if bad:
+            raise ValueError(f"option --external {', '.join(bad)}: not a node of this run; allowed: {sorted(known)}")
+    return {"h_s": h, "n_steps": int(round(sc.duration_s / h)), "n_groups": len(groups)}
+
+
 def _check_out(out: Path, overwrite: bool) -> None:
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out {out}: exists and is not a directory")
@@ -154,6 +235,7 @@ def main(args) -> int:
         from maglev_sim.bus.router import parse_tcp_endpoint
 
         parse_tcp_endpoint(args.zenoh_router)
+    validate_inputs(sc, args)
     out = Path(args.out)
     _check_out(out, args.overwrite)
     # SIGINT/SIGTERM only set a flag: the run is stopped in order and the MCAP closed

@@ -38,6 +38,8 @@ def summarize(
     t_s : (K,) sample times
     gap_gmu_m, z_gmu_m : (K, n_hm) measured air gaps and magnet positions at the GMUs
     refs : {"rear"|"middle"|"front": half-magnet index}
+    carbody_acc_m_s2 : (K, n_sections) car-body heave accelerations [m/s^2]; adds the RMS and the
+        ISO 2631-1 Wk-weighted RMS per section (``maglev_sim.studies.comfort``)
     """
     gap = np.asarray(gap_gmu_m, dtype=float)
     z = np.asarray(z_gmu_m, dtype=float)
@@ -57,5 +59,13 @@ def summarize(
     if carbody_acc_m_s2 is not None and np.size(carbody_acc_m_s2):
         acc = np.asarray(carbody_acc_m_s2, dtype=float)
         out["carbody_rms_acc_m_s2"] = [float(v) for v in np.sqrt(np.mean(acc**2, axis=0))]
+        t = np.asarray(t_s, dtype=float)
+        if acc.shape[0] >= 2 and t.shape[0] >= 2:
+            from maglev_sim.studies.comfort import carbody_comfort
+
+            # ride comfort per car body (ISO 2631-1 Wk), one value per section, front to rear
+            c = carbody_comfort(acc, float(t[1] - t[0]))
+            out["carbody_wk_rms_acc_m_s2"] = c.wk_rms_acc_m_s2
+            out["carbody_comfort_iso2631"] = c.labels
     out["reference_half_magnets"] = refs
     return out

@@ -126,7 +126,7 @@ def run_node(node_name: str, build: Callable, argv: list[str] | None = None, ext
         # wait for the clock's stop: it comes once every node's last step is acknowledged and
         # recorded, so closing the session before it could lose our last messages
         deadline = time.monotonic() + args.linger_s
-        while ls.stop_cmd is None and time.monotonic() < deadline and not stop_requested:
+        while ls.stop_cmd is None and time.monotonic() < deadline and not stop_requested and not ls.clock_lost:
             ls.poll(0.05)
         f = ls.failure
         status = ls.stopped

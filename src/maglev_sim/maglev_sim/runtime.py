@@ -45,6 +45,9 @@ HEADER = "std_msgs/msg/Header"
 STRING = "std_msgs/msg/String"
 CLOCK_NODE = "sim_clock"
 
+#: a node without its router for this long [s] (after the run started) fails
+ROUTER_LOSS_S = 1.0
+
 #: kinds of failure a node reports; "physical" is a result (the run was unstable), not a crash
 FAIL_KINDS = ("physical", "contract", "error")
 
@@ -178,6 +181,10 @@ class LockstepNode:
         self.failure: dict | None = None
         self.counters = NodeCounters(started_wall_s=time.perf_counter())
         self._clock_seen = False
+        #: the clock (or the router) disappeared: no stop command will come
+        self.clock_lost = False
+        self._next_router_check = 0.0
+        self._router_lost_since: float | None = None
         self._final_diag_sent = False
         # data subscriptions first, the control subscription last: the clock's discovery
         # barrier looks for the control subscription, so once it sees it every input is routed
@@ -249,7 +256,31 @@ class LockstepNode:
     def _on_node_event(self, event: str, fqn: str) -> None:
         # the clock's process died after the run started: nobody will ever grant or stop
         if event == "down" and fqn.rsplit("/", 1)[-1] == CLOCK_NODE and self._clock_seen and not self.ended:
+            self.clock_lost = True
             self.fail("error", f"the sim clock vanished at step {self.k}")
+
+    def _check_router(self) -> None:
+        """Backup for a clock that died with its embedded router: a client session that has had
+        no router for ``ROUTER_LOSS_S`` will get no grant and no stop any more."""
+        now = time.monotonic()
+        if now < self._next_router_check or not self._clock_seen or self.ended:
+            return
+        self._next_router_check = now + 0.25
+        sess = getattr(self.bus, "_session", None)
+        if sess is None or getattr(self.bus, "mode", None) != "client":
+            return
+        try:
+            connected = len(list(sess.info.routers_zid())) > 0
+        except Exception:  # session closing or an API without the query: rely on liveliness
+            return
+        if connected:
+            self._router_lost_since = None
+        elif self._router_lost_since is None:
+            self._router_lost_since = now
+        elif now - self._router_lost_since > ROUTER_LOSS_S:
+            self.clock_lost = True
+            self.fail("error", f"lost the connection to the Zenoh router at step {self.k} "
+                               f"(for {now - self._router_lost_since:.1f} s): the sim clock and its router are gone")
 
     # --------------------------------------------------------------- running
     @property
@@ -289,6 +320,7 @@ class LockstepNode:
             self.counters.wait_s += time.perf_counter() - t0
         while self.failure is None and self.stop_cmd is None and self._ready():
             self._run_phase()
+        self._check_router()
         if self.finished and not self._final_diag_sent:
             self.publish_diagnostics(final=True)
         return not self.ended

@@ -60,6 +60,12 @@ class Scenario:
     #: safe gap window; leaving it marks the run unstable
     gap_safe_min_m: float = 0.003
     gap_safe_max_m: float = 0.020
+    #: mechanical limit: a gap at or below this is contact (reported as "contact at half magnet ...");
+    #: contact always stops the run, also with ``stop_on_unsafe: false``
+    gap_contact_m: float = 0.0
+    #: a half magnet whose current (chopper limit) or voltage (u_max) stays at its limit for longer
+    #: than this [s] stops the run as unstable (bus modes); None: not checked
+    actuator_limit_hold_s: float | None = None
     #: stop the run at the first unsafe step (else run to the end and report)
     stop_on_unsafe: bool = True
     #: vehicle integrator sub-steps per macro step
@@ -88,10 +94,13 @@ class Scenario:
             if not isinstance(raw, dict):
                 raise ValueError(f"{config}: top level must be a mapping of scenario fields")
             data.update(raw.get("scenario", raw))
-        for key, value in overrides.items():
-            if value is not None:
-                data[key] = value
-        return cls.from_dict(data, source=source)
+        given = {k: v for k, v in overrides.items() if v is not None}
+        if config is not None and given:
+            cls.from_dict(data, source=source)  # the file alone: its errors name the file
+            # the options on top: their errors name the option's field
+            cls.from_dict({**data, **given}, source="command line")
+        data.update(given)
+        return cls.from_dict(data, source=source if config is not None or not given else "command line")
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], source: str = "<dict>") -> "Scenario":
@@ -109,9 +118,11 @@ class Scenario:
                 if isinstance(item, SectionLoadStep):
                     parsed.append(item)
                     continue
-                if not isinstance(item, dict) or set(item) - {"section", "fraction", "t_s"}:
-                    raise ValueError(f"{source}: section_loads[{i}] must have keys section, fraction, t_s; got {item!r}")
-                parsed.append(SectionLoadStep(int(item["section"]), float(item["fraction"]), float(item.get("t_s", 0.0))))
+                if not isinstance(item, dict) or set(item) - {"section", "fraction", "t_s"} or not (
+                        {"section", "fraction"} <= set(item)):
+                    raise ValueError(f"{source}: section_loads[{i}] must have keys section, fraction[, t_s]; "
+                                     f"got {item!r}")
+                parsed.append(SectionLoadStep(item["section"], item["fraction"], item.get("t_s", 0.0)))
             kwargs["section_loads"] = tuple(parsed)
         if "vehicle_params" in kwargs:
             vp = kwargs["vehicle_params"]
@@ -119,6 +130,11 @@ class Scenario:
         sc = cls(**kwargs, source=source)
         sc.validate()
         return sc
+
+    @staticmethod
+    def field_names() -> list[str]:
+        """Names of the fields a scenario file may set."""
+        return sorted(f.name for f in dataclasses.fields(Scenario) if f.name != "source")
 
     # --------------------------------------------------------------- validate
     def validate(self) -> None:
@@ -149,6 +165,23 @@ class Scenario:
         num("gap_safe_min_m", 0.0, 0.01)
         num("gap_safe_max_m", 0.01, 0.05, lo_open=True)
         num("vehicle_substeps", 1, 100, integer=True, optional=True)
+        num("gap_contact_m", 0.0, 0.01)
+        num("actuator_limit_hold_s", 0.0, 60.0, lo_open=True, optional=True)
+        if not self.gap_safe_min_m < self.gap_safe_max_m:
+            raise ValueError(f"{src}: field 'gap_safe_min_m' = {self.gap_safe_min_m!r} must be below "
+                             f"'gap_safe_max_m' = {self.gap_safe_max_m!r}")
+        if not self.gap_contact_m <= self.gap_safe_min_m:
+            raise ValueError(f"{src}: field 'gap_contact_m' = {self.gap_contact_m!r} is out of range "
+                             f"[0, gap_safe_min_m = {self.gap_safe_min_m!r}] (contact lies below the safe window)")
+        if not isinstance(self.stop_on_unsafe, bool):
+            raise ValueError(f"{src}: field 'stop_on_unsafe' = {self.stop_on_unsafe!r} must be true or false")
+        for name in ("vehicle_file", "guideway_params", "controller_params"):
+            v = getattr(self, name)
+            if v is not None and (not isinstance(v, str) or not v.strip()):
+                raise ValueError(f"{src}: field '{name}' = {v!r} must be a file name (string) or null")
+        for i, v in enumerate(self.vehicle_params):
+            if not isinstance(v, str) or not v.strip():
+                raise ValueError(f"{src}: field 'vehicle_params'[{i}] = {v!r} must be a file name (string)")
         if self.guideway not in GUIDEWAY_KINDS:
             raise ValueError(f"{src}: field 'guideway' = {self.guideway!r}; allowed: {list(GUIDEWAY_KINDS)}")
         if self.approach not in ("rigid", "elastic"):
@@ -158,6 +191,15 @@ class Scenario:
         if not isinstance(self.groups, (str, int)) or isinstance(self.groups, bool):
             raise ValueError(f"{src}: field 'groups' = {self.groups!r}; allowed: per-section, per-magnet, all, or a group size")
         for i, ld in enumerate(self.section_loads):
+            for fname, kind in (("section", int), ("fraction", float), ("t_s", float)):
+                val = getattr(ld, fname)
+                if isinstance(val, bool) or not isinstance(val, (int, float)) or (kind is int and
+                                                                                   not isinstance(val, int)):
+                    raise ValueError(f"{src}: field 'section_loads[{i}].{fname}' = {val!r} must be "
+                                     f"{'an integer' if kind is int else 'a number'}")
+            if ld.section < 0:
+                raise ValueError(f"{src}: field 'section_loads[{i}].section' = {ld.section!r} is out of range "
+                                 f"[0, number of sections - 1]")
             if not (math.isfinite(ld.fraction) and -1.0 < ld.fraction <= 1.0):
                 raise ValueError(f"{src}: section_loads[{i}].fraction = {ld.fraction} is out of range (-1, 1]")
             if not (math.isfinite(ld.t_s) and ld.t_s >= 0):

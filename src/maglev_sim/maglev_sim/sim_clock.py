@@ -214,7 +214,8 @@ class SimClock:
             self.violations.append(f"node {name}: bad acknowledgement: {exc}")
             return
         if k != self.last_done[name] + 1:
-            self.violations.append(f"node {name} acknowledged step {k} after step {self.last_done[name]}")
+            self.violations.append(f"node {name} acknowledged step {k} after step {self.last_done[name]} "
+                                   f"(two nodes claiming the role {name}?)")
             return
         self.last_done[name] = k
 
@@ -236,6 +237,28 @@ class SimClock:
             return {e.node_fqn.rsplit("/", 1)[-1] for e in self.bus.graph().subscribers(TOPIC_CONTROL)}
         return {n.rsplit("/", 1)[-1] for n in self.bus.node_names()}
 
+    def duplicate_roles(self) -> dict[str, int]:
+        """{role: number of distinct nodes} for every expected role claimed by more than one node.
+
+        A role (node name) is held by one node; two processes claiming it (two guideway_node, two
+        controller_node --group 0) would both compute and publish its steps."""
+        if not hasattr(self.bus, "graph"):
+            return {}
+        holders: dict[str, set] = {}
+        for e in self.bus.graph().subscribers(TOPIC_CONTROL):
+            name = e.node_fqn.rsplit("/", 1)[-1]
+            if name in self.last_done:
+                holders.setdefault(name, set()).add(e.node_key)
+        return {n: len(h) for n, h in sorted(holders.items()) if len(h) > 1}
+
+    def _check_duplicates(self) -> None:
+        dup = self.duplicate_roles()
+        if dup:
+            name, n = next(iter(dup.items()))
+            k = self.completed + 1
+            raise RunFailed(f"role {name} is claimed by {n} nodes (at step {k}): only one node may take a role "
+                            f"in a run; stop the extra {name} process or give it another group", name)
+
     def _publish_grant(self, k: int) -> None:
         self._grant.publish(msgs.clock(k * self.h_ns))
 
@@ -250,6 +273,7 @@ class SimClock:
         deadline = t0 + self.discovery_timeout_s
         while True:
             missing = [n for n in self.expected if n not in self._present()]
+            self._check_duplicates()
             if not missing:
                 break
             if time.monotonic() > deadline:
@@ -264,6 +288,9 @@ class SimClock:
 
     def _check_failures(self, target: int) -> int:
         """Raise for a non-physical failure; for a physical one return the last step to complete."""
+        if self.violations or self.failures or self.vanished:
+            # a duplicated role shows up as repeated acknowledgements or messages: name the cause
+            self._check_duplicates()
         if self.violations:
             raise RunFailed(self.violations[0])
         for f in self.failures:
@@ -292,6 +319,7 @@ class SimClock:
             granted = min(self.window, self.n_steps) - 1
             self._publish_grant(granted)
             last_progress = time.monotonic()
+            next_dup_check = last_progress
             target = self.n_steps - 1
             while self.completed < target:
                 if self.pump:
@@ -315,6 +343,9 @@ class SimClock:
                 elif self.recorder is not None and self.recorder.flushed < self.completed:
                     self.recorder.flush(self.completed)
                 target = self._check_failures(target)
+                if time.monotonic() > next_dup_check:
+                    self._check_duplicates()
+                    next_dup_check = time.monotonic() + 0.2
                 if self.completed < target and time.monotonic() - last_progress > self.stall_timeout_s:
                     k = self.completed + 1
                     stalled = [m for m, d in self.last_done.items() if d < k]

@@ -58,6 +58,13 @@ class VehicleNode:
                       T.T_RING: check_finite(T.T_RING, ("position",))}
         validators.update({t: check_finite(t, ("position",)) for t in vtopics})
         self.vtopics = vtopics
+        self.h_s = float(h_s)
+        # actuator-limit watch (Scenario.actuator_limit_hold_s): steps each half magnet has spent
+        # with its current at the chopper limit or its voltage at u_max
+        self.i_max = bringup.chopper_current_max_a(sc)
+        self.u_max = np.asarray(magnets.u_max_v, dtype=float) * np.ones(len(mech.half_magnet_names))
+        self._u_at_limit = np.zeros(len(mech.half_magnet_names), dtype=bool)
+        self._limit_steps = np.zeros(len(mech.half_magnet_names), dtype=np.int64)
         self.ls = LockstepNode(bus, NODE_NAME, self.h_ns, n_steps, subs,
                                [Phase("output", (T.T_NODAL, T.T_RING), self._output),
                                 Phase("advance", tuple(vtopics), self._advance)], validators)
@@ -100,14 +107,41 @@ class VehicleNode:
         nonfinite = not all(np.all(np.isfinite(a)) for a in arrays)
         cause = safety_check(self.sc, vo, self.mech)
         if cause is None and nonfinite:
-            cause = f"numerical divergence (non-finite vehicle state) at t = {vo.t_s:.4f} s"
-        if cause is not None and (self.sc.stop_on_unsafe or nonfinite):
+            bad = [n for n, a in zip(("gap", "gap rate", "gap FAP", "z", "z acc", "current", "force", "q", "qd",
+                                      "qdd", "flux"), arrays) if not np.all(np.isfinite(a))]
+            cause = (f"numerical divergence (non-finite {', '.join(bad)}) at step {vo.k} "
+                     f"(t = {vo.t_s:.4f} s), v = {self.sc.speed_kmh:g} km/h")
+        # contact is the mechanical limit: it ends the run whatever stop_on_unsafe says
+        contact = cause is not None and cause.startswith("contact at")
+        if cause is not None and (self.sc.stop_on_unsafe or nonfinite or contact):
             raise PhysicalFailure(cause)
+        self._check_actuator_limits(vo)
+
+    def _check_actuator_limits(self, vo) -> None:
+        """PhysicalFailure once a half magnet's current or voltage sat at its limit for longer than
+        ``Scenario.actuator_limit_hold_s`` (the magnet can no longer be controlled)."""
+        hold = self.sc.actuator_limit_hold_s
+        if hold is None:
+            return
+        at_i = np.zeros_like(self._u_at_limit) if self.i_max is None else vo.current_a >= (1 - 1e-6) * self.i_max
+        at = at_i | self._u_at_limit
+        self._limit_steps = np.where(at, self._limit_steps + 1, 0)
+        i = int(np.argmax(self._limit_steps))
+        held_s = self._limit_steps[i] * self.h_s
+        if held_s > hold:
+            what = (f"current {vo.current_a[i]:.1f} A at the chopper limit {self.i_max:g} A" if at_i[i]
+                    else f"voltage at its limit {self.u_max[i]:g} V")
+            raise PhysicalFailure(
+                f"actuator limit held at half magnet {self.hm[i]} (section {int(self.mech.half_magnet_section[i])}, "
+                f"x = {vo.x_gmu_m[i]:.2f} m) at t = {vo.t_s:.4f} s, v = {self.sc.speed_kmh:g} km/h: {what} "
+                f"for {held_s:.4f} s > {hold:g} s")
 
     def _advance(self, k: int, inputs) -> None:
         u = np.empty(len(self.hm))
         for g, t in enumerate(self.vtopics):
             u[self.groups[g]] = inputs[t].position
+        if self.sc.actuator_limit_hold_s is not None:
+            self._u_at_limit = np.abs(u) >= (1 - 1e-6) * self.u_max
         self.sub.advance(k, u)
 
 

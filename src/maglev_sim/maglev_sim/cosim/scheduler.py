@@ -75,12 +75,17 @@ def safety_check(sc: Scenario, vo, mech) -> str | None:
     lo = gaps < sc.gap_safe_min_m
     hi = gaps > sc.gap_safe_max_m
     if lo.any() or hi.any():
-        i = int(np.flatnonzero(lo | hi)[0])
+        contact = gaps <= getattr(sc, "gap_contact_m", 0.0)
+        # contact (the mechanical limit) is named first: it is the physical cause, the window its symptom
+        i = int(np.flatnonzero(contact)[0]) if contact.any() else int(np.flatnonzero(lo | hi)[0])
+        where = (f"half magnet {mech.half_magnet_names[i]} (section {int(mech.half_magnet_section[i])}, "
+                 f"x = {vo.x_gmu_m[i]:.2f} m) at t = {vo.t_s:.4f} s, v = {sc.speed_kmh:g} km/h")
+        if contact[i]:
+            return (f"contact at {where}: gap {gaps[i]*1e3:.3f} mm <= contact limit "
+                    f"{getattr(sc, 'gap_contact_m', 0.0)*1e3:.3f} mm")
         what = "below" if lo[i] else "above"
         return (f"gap {gaps[i]*1e3:.2f} mm {what} the safe window [{sc.gap_safe_min_m*1e3:.1f}, "
-                f"{sc.gap_safe_max_m*1e3:.1f}] mm at half magnet {mech.half_magnet_names[i]} "
-                f"(section {int(mech.half_magnet_section[i])}, x = {vo.x_gmu_m[i]:.2f} m) at t = {vo.t_s:.4f} s, "
-                f"v = {sc.speed_kmh:g} km/h")
+                f"{sc.gap_safe_max_m*1e3:.1f}] mm at {where}")
     return None
 
 
