@@ -39,7 +39,8 @@ class Scenario:
     duration_s: float = 3.0
     E_factor: float = 1.0
     guideway: str = "elastic"
-    groups: str = "per-section"
+    #: controller groups: per-section, per-magnet, all, a group size, or explicit half-magnet index lists
+    groups: str | int | tuple = "per-section"
     mode: str = "processes"
     #: macro (co-simulation) step = controller sample time; None: the controller's Ts
     step_s: float | None = None
@@ -124,6 +125,13 @@ class Scenario:
                                      f"got {item!r}")
                 parsed.append(SectionLoadStep(item["section"], item["fraction"], item.get("t_s", 0.0)))
             kwargs["section_loads"] = tuple(parsed)
+        if isinstance(kwargs.get("groups"), list):
+            # explicit groups: a list of half-magnet index lists (coverage is checked against the vehicle)
+            g = kwargs["groups"]
+            if not all(isinstance(x, (list, tuple)) for x in g):
+                raise ValueError(f"{source}: field 'groups' = {g!r}; allowed: per-section, per-magnet, all, a group "
+                                 f"size, or a list of half-magnet index lists")
+            kwargs["groups"] = tuple(tuple(x) for x in g)
         if "vehicle_params" in kwargs:
             vp = kwargs["vehicle_params"]
             kwargs["vehicle_params"] = (vp,) if isinstance(vp, str) else tuple(vp or ())
@@ -188,7 +196,12 @@ class Scenario:
             raise ValueError(f"{src}: field 'approach' = {self.approach!r}; allowed: ['rigid', 'elastic']")
         if self.mode not in MODES:
             raise ValueError(f"{src}: field 'mode' = {self.mode!r}; allowed: {list(MODES)}")
-        if not isinstance(self.groups, (str, int)) or isinstance(self.groups, bool):
+        if isinstance(self.groups, tuple):
+            for j, grp in enumerate(self.groups):
+                if not grp or not all(isinstance(i, int) and not isinstance(i, bool) for i in grp):
+                    raise ValueError(f"{src}: field 'groups'[{j}] = {list(grp)!r} must be a non-empty list of "
+                                     f"half-magnet indices (integers)")
+        elif not isinstance(self.groups, (str, int)) or isinstance(self.groups, bool):
             raise ValueError(f"{src}: field 'groups' = {self.groups!r}; allowed: per-section, per-magnet, all, or a group size")
         for i, ld in enumerate(self.section_loads):
             for fname, kind in (("section", int), ("fraction", float), ("t_s", float)):
@@ -227,6 +240,8 @@ class Scenario:
         d = dataclasses.asdict(self)
         d["section_loads"] = [dataclasses.asdict(s) for s in self.section_loads]
         d["vehicle_params"] = list(self.vehicle_params)
+        if isinstance(self.groups, tuple):
+            d["groups"] = [list(g) for g in self.groups]
         return d
 
     def to_json(self) -> str:

@@ -222,7 +222,15 @@ def plot_fig8(runs: list[dict[str, GapTrace]], out: str | Path, x_window_m: tupl
         raise ValueError("fig8: no runs to plot")
     runs = sorted(runs, key=lambda r: r["rear"].speed_kmh)
     span = runs[0]["rear"].span_m
-    lo, hi = x_window_m if x_window_m else (span, 4 * span)
+    if x_window_m:
+        lo, hi = x_window_m
+    else:
+        lo, hi = span, 4 * span
+        reach = min(float(np.max(r["rear"].x_m)) for r in runs)
+        if reach < hi:  # a short run: show what every run recorded on the elastic guideway
+            lo, hi = 0.0, float(max(np.max(r["front"].x_m) for r in runs))
+            warnings.warn(f"fig8: the rear GMU of some run never reached x = {4 * span:.1f} m; "
+                          f"showing x in [{lo:.1f}, {hi:.1f}] m")
     fig, axes = plt.subplots(2, 3, figsize=(12, 5.6), sharex=True, sharey="row")
     cmap = plt.get_cmap("plasma")
     for j, r in enumerate(runs):
@@ -230,8 +238,6 @@ def plot_fig8(runs: list[dict[str, GapTrace]], out: str | Path, x_window_m: tupl
         for c, pos in enumerate(POSITIONS):
             tr = r[pos]
             m = (tr.x_m >= lo) & (tr.x_m <= hi)
-            if not m.any():
-                warnings.warn(f"fig8: {tr.speed_kmh:g} km/h: the {pos} GMU never reached x in [{lo:.1f}, {hi:.1f}] m")
             axes[0, c].plot(tr.x_m[m], tr.rel_gap_error[m], color=col, lw=1.0, label=f"{tr.speed_kmh:g} km/h")
             axes[1, c].plot(tr.x_m[m], tr.z_rel[m], color=col, lw=1.0)
     for c, pos in enumerate(POSITIONS):

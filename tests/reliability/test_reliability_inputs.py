@@ -1,0 +1,158 @@
+"""Bad input is rejected before anything starts: every parameter file and CLI option of
+`maglev run`, through the real CLI (subprocess): exit code 2, one message naming the file or
+option, the field and the value with the allowed range, no traceback, no output directory.
+
+Property-based checks of the same schemas (in process) are in test_reliability_schema.py.
+"""
+from __future__ import annotations
+
+import copy
+import math
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import pytest
+import yaml
+
+import reliability_helpers as H
+
+VEHICLES = Path(__file__).resolve().parents[2] / "src/maglev_vehicle/maglev_vehicle/config/vehicles"
+REJECTED: list[str] = []
+
+
+def _topology(tmp: Path, name: str, edit) -> Path:
+    raw = yaml.safe_load((VEHICLES / "tr08_3sections.yaml").read_text())
+    raw = copy.deepcopy(raw)
+    edit(raw)
+    p = tmp / f"{name}.yaml"
+    p.write_text(yaml.safe_dump(raw))
+    return p
+
+
+def _node_file(tmp: Path, name: str, node: str, params: dict) -> Path:
+    p = tmp / f"{name}.yaml"
+    p.write_text(yaml.safe_dump({node: {"ros__parameters": params}}))
+    return p
+
+
+def _gw_params(**changes) -> dict:
+    from maglev_guideway.params import default_config_path
+
+    raw = yaml.safe_load(default_config_path().read_text())["guideway_node"]["ros__parameters"]
+    raw.update(changes)
+    return raw
+
+
+def _magnet(**std_changes) -> dict:
+    from maglev_vehicle.magnet_params import default_config_path
+
+    m = yaml.safe_load(default_config_path().read_text())["vehicle_node"]["ros__parameters"]["magnet"]
+    m["standard"].update(std_changes)
+    return {"magnet": m}
+
+
+def _cases(tmp: Path) -> list[tuple[str, list[str], tuple[str, ...]]]:
+    """(name, extra CLI args, substrings the error must contain)."""
+    sc = lambda name, **f: ["--config", str(H.write_scenario(tmp / f"{name}.yaml", **f))]  # noqa: E731
+    mass = _topology(tmp, "neg_mass", lambda r: r["magnet_types"]["standard"].update(mass_kg=-1000.0))
+    gmu = _topology(tmp, "gmu_out", lambda r: r["magnet_types"]["standard"]["half_magnets"][0].update(gmu_x_m=2.0))
+    stiff = _topology(tmp, "neg_k", lambda r: r["spring_types"]["primary_standard"].update(stiffness_n_per_m=-4e6))
+    gw_span = _node_file(tmp, "gw_span", "guideway_node", _gw_params(span_m=0.0))
+    gw_key = _node_file(tmp, "gw_key", "guideway_node", _gw_params(spam_m=3.0))
+    mpc_h = _node_file(tmp, "mpc_h", "controller_node", {"horizon": -1})
+    mpc_nan = _node_file(tmp, "mpc_nan", "controller_node", {"q_gap": float("nan")})
+    mag = _node_file(tmp, "mag_u", "vehicle_node", _magnet(u_max_v=-5.0))
+    veh_key = _node_file(tmp, "veh_key", "vehicle_node", {"chopper_current_max_a": 75.0, "turbo": True})
+    veh_i = _node_file(tmp, "veh_i", "vehicle_node", {"chopper_current_max_a": 0.0})
+    notyaml = tmp / "broken.yaml"
+    notyaml.write_text("scenario: {speed_kmh: [1, 2\n")
+    half = list(range(48))
+    return [
+        ("speed 0", ["--speed-kmh", "0"], ("speed_kmh", "0.0", "(0.0, 1000.0]")),
+        ("speed < 0", ["--speed-kmh", "-100"], ("speed_kmh", "-100", "range")),
+        ("E-factor 0", ["--E-factor", "0"], ("E_factor", "range")),
+        ("E-factor < 0", ["--E-factor", "-0.5"], ("E_factor", "-0.5", "range")),
+        ("duration inf", ["--duration-s", "inf"], ("duration_s", "inf", "range")),
+        ("duration nan", ["--duration-s", "nan"], ("duration_s", "nan", "range")),
+        ("step not Ts/n", ["--step-s", "0.0003"], ("step_s", "0.0003", "allowed")),
+        ("groups bogus", ["--groups", "bogus"], ("groups", "bogus", "allowed")),
+        ("gap offset", ["--initial-gap-offset-m", "0.5"], ("initial_gap_offset_m", "0.5", "range")),
+        ("discovery timeout", ["--discovery-timeout-s", "-1"], ("--discovery-timeout-s", "-1", "range")),
+        ("stall timeout", ["--stall-timeout-s", "nan"], ("--stall-timeout-s", "nan", "range")),
+        ("domain id", ["--domain-id", "300"], ("--domain-id", "300", "[0, 232]")),
+        ("router endpoint", ["--mode", "processes", "--zenoh-router", "udp/1.2.3.4"], ("tcp/HOST:PORT", "udp/1.2.3.4")),
+        ("external", ["--mode", "processes", "--external", "toaster_node"], ("--external", "toaster_node", "allowed")),
+        ("unknown scenario key", sc("unk", spead_kmh=100.0), ("unk.yaml", "spead_kmh", "allowed")),
+        ("wrong type", sc("type", speed_kmh="fast"), ("type.yaml", "speed_kmh", "fast")),
+        ("window nan", sc("win", gap_safe_min_m=float("nan")), ("win.yaml", "gap_safe_min_m", "nan", "range")),
+        ("contact above window", sc("cont", gap_contact_m=0.005), ("cont.yaml", "gap_contact_m", "0.005", "range")),
+        ("load section", sc("load", section_loads=[{"section": 9, "fraction": 0.1}]), ("load.yaml", "section", "9", "[0, 2]")),
+        ("load fraction", sc("frac", section_loads=[{"section": 0, "fraction": 3.0}]), ("frac.yaml", "fraction", "3.0", "(-1, 1]")),
+        ("payload", sc("pay", payload_factor=5.0), ("pay.yaml", "payload_factor", "5.0", "range")),
+        ("groups missing a half magnet", sc("grp1", groups=[half[:20], half[20:47]]), ("groups", "missing [47]")),
+        ("groups overlapping", sc("grp2", groups=[half[:30], half[20:]]), ("groups", "duplicated [20")),
+        ("groups index", sc("grp3", groups=[half + [48]]), ("groups", "48", "[0, 47]")),
+        ("negative mass", sc("vm", vehicle_file=str(mass)), ("neg_mass.yaml", "magnet_types.standard.mass_kg", "-1000", "range")),
+        ("GMU outside magnet", sc("vg", vehicle_file=str(gmu)), ("gmu_out.yaml", "gmu_x_m", "2.0", "[-1.548, 1.548]")),
+        ("negative stiffness", sc("vk", vehicle_file=str(stiff)), ("neg_k.yaml", "stiffness_n_per_m", "-4000000", "range")),
+        ("zero span", sc("gs", guideway_params=str(gw_span)), ("gw_span.yaml", "span_m", "0.0", "range")),
+        ("guideway unknown key", sc("gk", guideway_params=str(gw_key)), ("gw_key.yaml", "spam_m", "allowed")),
+        ("horizon", sc("mh", controller_params=str(mpc_h)), ("mpc_h.yaml", "horizon", "-1", "[1, 500]")),
+        ("q_gap nan", sc("mn", controller_params=str(mpc_nan)), ("mpc_nan.yaml", "q_gap", "nan", "range")),
+        ("magnet u_max", sc("mu", vehicle_params=[str(mag)]), ("mag_u.yaml", "u_max_v", "-5.0", "range")),
+        ("vehicle unknown key", sc("vu", vehicle_params=[str(veh_key)]), ("veh_key.yaml", "turbo", "allowed")),
+        ("chopper limit", sc("vi", vehicle_params=[str(veh_i)]), ("veh_i.yaml", "chopper_current_max_a", "0.0", "range")),
+        ("missing param file", sc("mf", controller_params=str(tmp / "nope.yaml")), ("nope.yaml", "not found")),
+        ("not YAML", ["--config", str(notyaml)], ("broken.yaml", "not valid YAML")),
+        ("missing scenario", ["--config", str(tmp / "absent.yaml")], ("absent.yaml", "not found")),
+    ]
+
+
+def test_every_bad_input_exits_2_naming_file_field_value_range(tmp_path):
+    cases = _cases(tmp_path)
+
+    def one(i_case):
+        i, (name, extra, _want) = i_case
+        out = tmp_path / f"out{i}"
+        return H.run([*H.MAGLEV, "run", "--mode", "direct", "--out", str(out), "--quiet", "--duration-s", "0.01",
+                      *extra] if "--duration-s" not in extra else
+                     [*H.MAGLEV, "run", "--mode", "direct", "--out", str(out), "--quiet", *extra], timeout=180)
+
+    # each case is its own `maglev run` process; a few at a time keeps the wall time down
+    with ThreadPoolExecutor(max_workers=3) as ex:
+        results = list(ex.map(one, enumerate(cases)))
+    problems = []
+    for i, ((name, _extra, want), r) in enumerate(zip(cases, results)):
+        err = r.stderr
+        ok = (r.returncode == 2 and "Traceback" not in err and all(w in err for w in want)
+              and not (tmp_path / f"out{i}").exists())
+        if ok:
+            REJECTED.append(name)
+        else:
+            problems.append(f"{name}: rc {r.returncode}, out exists {(tmp_path / f'out{i}').exists()}, "
+                            f"want {want}: {err.strip()[-600:]}")
+        print(f"  {name:32s} rc {r.returncode}: {err.strip().splitlines()[-1] if err.strip() else ''}")
+    assert not problems, "\n".join(problems)
+    print(f"\n{len(REJECTED)} invalid inputs rejected via the CLI with exit code 2")
+
+
+def test_existing_run_directory_is_refused_without_overwrite(tmp_path):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "summary.json").write_text("{\"keep\": true}")
+    r = H.run([*H.MAGLEV, "run", "--mode", "direct", "--out", str(out), "--quiet", "--duration-s", "0.01"])
+    assert r.returncode == 2 and "not empty" in r.stderr and "--overwrite" in r.stderr and "Traceback" not in r.stderr
+    assert (out / "summary.json").read_text() == "{\"keep\": true}"
+    REJECTED.append("existing run directory")
+
+
+def test_node_executables_reject_bad_parameters_with_exit_2(tmp_path):
+    bad = _node_file(tmp_path, "mpc_bad", "controller_node", {"horizon": 0})
+    scen = H.write_scenario(tmp_path / "s.yaml", **H.SHORT)
+    r = H.run([H.sys.executable, "-m", "maglev_control.controller_node", "--group", "0", "--scenario", str(scen),
+               "--params-file", str(bad), "--connect-timeout-s", "0"])
+    assert r.returncode == 2, r.stderr
+    assert "horizon" in r.stderr and "Traceback" not in r.stderr
+    r = H.run([H.sys.executable, "-m", "maglev_guideway.guideway_node", "--scenario", str(tmp_path / "none.yaml")])
+    assert r.returncode == 2 and "none.yaml" in r.stderr and "Traceback" not in r.stderr
+    REJECTED.extend(["controller_node --params-file horizon 0", "guideway_node missing scenario"])

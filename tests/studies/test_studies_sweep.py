@@ -1,0 +1,91 @@
+"""The reduced sweep end to end: runs, CSV/JSON, figures from MCAP, resume, failures kept."""
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+
+import numpy as np
+import pytest
+
+from conftest import DURATION_S, E_FACTORS, MAGLEV, SPEEDS
+from maglev_sim.studies import sweep as S
+
+
+def test_reduced_sweep_writes_table_and_figures(reduced_sweep):
+    out, cp = reduced_sweep
+    assert cp.returncode == 0, cp.stdout + cp.stderr
+    rows = list(csv.DictReader(open(out / "sweep.csv")))
+    assert len(rows) == len(SPEEDS) * len(E_FACTORS)
+    got = {(float(r["speed_kmh"]), float(r["E_factor"])) for r in rows}
+    assert got == {(v, e) for v in SPEEDS for e in E_FACTORS}
+    for r in rows:
+        assert r["status"] == "completed", r
+        assert float(r["simulated_s"]) == pytest.approx(DURATION_S)
+        assert (out / r["name"] / "run.mcap").stat().st_size > 1_000_000
+        # the front magnets were on elastic beams: nonzero gap error, deflection, comfort index
+        assert 0 < float(r["gap_rel_err_front"]) < 0.7
+        assert float(r["max_midspan_mm"]) > 1.0
+        assert r["carbody_wk_rms_acc_m_s2"].count(";") == 2  # one per section
+    js = json.loads((out / "sweep.json").read_text())
+    assert len(js["rows"]) == len(rows) and js["meta"]["wall_time_s"] > 0
+    for fig in ("fig7", "fig8", "fig9"):
+        p = out / f"{fig}.png"
+        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and 10_000 < p.stat().st_size < 200_000
+    print("\nreduced sweep:", cp.stdout.strip().splitlines()[-1])
+
+
+def test_stiffer_guideway_deflects_less(reduced_sweep):
+    out, _ = reduced_sweep
+    rows = json.loads((out / "sweep.json").read_text())["rows"]
+    for v in SPEEDS:
+        w = {r["E_factor"]: r["max_midspan_mm"] for r in rows if r["speed_kmh"] == v}
+        # quasi-static scaling 1/E, dynamics aside: at least a 15 % reduction for E x 1.5
+        assert w[1.5] < 0.85 * w[1.0], (v, w)
+
+
+def test_resume_does_not_rerun(reduced_sweep):
+    out, _ = reduced_sweep
+    mtimes = {p: p.stat().st_mtime_ns for p in out.glob("*/run.mcap")}
+    cmd = MAGLEV + ["sweep", "--speeds", *map(str, SPEEDS), "--E-factors", *map(str, E_FACTORS),
+                    "--duration-s", str(DURATION_S), "--jobs", "2", "--no-figures", "--out", str(out)]
+    cp = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert cp.returncode == 0, cp.stderr
+    assert f"{len(mtimes)} of {len(mtimes)} runs already finished" in cp.stdout
+    assert {p: p.stat().st_mtime_ns for p in mtimes} == mtimes
+    assert len(list(open(out / "sweep.csv"))) == len(mtimes) + 1
+
+
+def test_unstable_and_failed_runs_are_recorded(tmp_path):
+    # unstable: the window [3, 10.1] mm excludes the initial gap of 11 mm -> unsafe at once
+    unstable = S.plan(speeds=[100.0], E_factors=[1.0], duration_s=0.05,
+                      overrides={"initial_gap_offset_m": 0.001, "gap_safe_max_m": 0.0101})
+    failing = S.plan(speeds=[200.0], E_factors=[1.0], duration_s=0.05,
+                     overrides={"vehicle_file": str(tmp_path / "no_such_vehicle.yaml")})
+    res = S.run_sweep(unstable + failing, tmp_path / "sw", jobs=2, mode="single", progress=None)
+    by = {r["name"]: r for r in res.rows}
+    u, f = by["v100_E1.00"], by["v200_E1.00"]
+    assert u["status"] == "unstable" and not u["stable"]
+    assert "above the safe window" in u["unstable_cause"] and "t = " in u["unstable_cause"]
+    assert u["fail_t_s"] is not None and u["fail_x_front_m"] == pytest.approx(100 / 3.6 * u["fail_t_s"])
+    assert f["status"] == "failed" and "exited with 2" in f["error"]
+    fail = json.loads((tmp_path / "sw" / "v200_E1.00" / "failure.json").read_text())
+    assert fail["exit_code"] == 2 and fail["when_utc"] and fail["run_dir"].endswith("v200_E1.00")
+    # resume: the unstable run is a result (kept), the failed one is retried
+    res2 = S.run_sweep(unstable + failing, tmp_path / "sw", jobs=2, mode="single", progress=None)
+    assert res2.skipped == ["v100_E1.00"] and res2.ran == ["v200_E1.00"]
+    S.write_table(tmp_path / "sw", res2.rows)
+    assert {r["status"] for r in csv.DictReader(open(tmp_path / "sw" / "sweep.csv"))} == {"unstable", "failed"}
+
+
+def test_paper_matrix_and_durations():
+    specs = S.plan()
+    assert len(specs) == 28
+    assert {s.speed_kmh for s in specs} == set(S.PAPER_SPEEDS_KMH)
+    assert {s.E_factor for s in specs} == set(S.PAPER_E_FACTORS)
+    for s in specs:
+        # every run lets the rear cross 3 elastic beams: front travels 78 m + 3 L
+        assert s.speed_kmh / 3.6 * s.scenario["duration_s"] >= 78.0 + 3 * 24.768 - 1e-9
+        assert s.scenario["extra_beams_behind"] == 1 and s.scenario["approach"] == "rigid"
+    with pytest.raises(ValueError, match="E_factor"):
+        S.plan(speeds=[100.0], E_factors=[-1.0])
