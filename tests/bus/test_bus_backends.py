@@ -25,7 +25,7 @@ def test_create_bus_dispatch(router):
 
 
 def test_embed_router_when_none_listens():
-    from conftest import free_port
+    from bus_util import free_port
 
     from maglev_sim.bus.router import is_listening
 

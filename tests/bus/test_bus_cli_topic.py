@@ -50,7 +50,7 @@ def test_topic_hz(live, capsys):
 
 
 def test_topic_errors(router, capsys):
-    from conftest import free_port
+    from bus_util import free_port
 
     assert main(["topic", "list", "--zenoh-router", f"tcp/127.0.0.1:{free_port()}"]) == 2
     assert "no Zenoh router reachable" in capsys.readouterr().err

@@ -102,7 +102,7 @@ def test_domains_do_not_see_each_other(router):
 
 
 def test_routers_on_different_ports_are_separate(router):
-    from conftest import free_port
+    from bus_util import free_port
 
     other = ensure_router(f"tcp/127.0.0.1:{free_port()}")
     a = ZenohBus(domain_id=0, router=router)
@@ -145,7 +145,7 @@ def test_ensure_router_connects_to_existing(router):
 
 
 def test_client_without_router_fails_clearly():
-    from conftest import free_port
+    from bus_util import free_port
 
     with pytest.raises(ConnectionError, match="router tcp/127.0.0.1:"):
         ZenohBus(router=f"tcp/127.0.0.1:{free_port()}")
@@ -160,7 +160,7 @@ def _listening_sockets(pid: int) -> list[str]:
 def test_only_loopback_listeners():
     import os
 
-    from conftest import free_port
+    from bus_util import free_port
 
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     handle = ensure_router(endpoint)

@@ -207,13 +207,38 @@ def test_two_nodes_claiming_one_role_are_rejected(tmp_path, role, cmd):
 
 
 def test_a_sweep_survives_a_failing_run(tmp_path):
+    """One run of a sweep is SIGKILLed mid-run, one has a bad parameter file: both are recorded
+    as failed (failure.json, row with the error) and the sweep runs the rest to completion."""
     if importlib.util.find_spec("maglev_sim.studies") is None or \
             importlib.util.find_spec("maglev_sim.studies.sweep") is None:
         pytest.skip("maglev_sim.studies.sweep does not exist yet (the studies helper implements the sweep)")
-    from maglev_sim.studies import sweep
+    import threading
 
-    pytest.skip(f"maglev_sim.studies.sweep exists ({sorted(n for n in dir(sweep) if not n.startswith('_'))}); "
-                "its failure-recording API is not known to this test yet")
+    from maglev_sim.studies.sweep import RunSpec, run_sweep
+
+    base = {"guideway": "rigid", "speed_kmh": 100.0}
+    specs = [RunSpec("killed", 100.0, 1.0, {**base, "duration_s": 600.0}),
+             RunSpec("bad_input", 100.0, 1.0, {**base, "duration_s": 0.02,
+                                                "controller_params": str(tmp_path / "missing.yaml")}),
+             RunSpec("good", 100.0, 1.0, {**base, "duration_s": 0.02})]
+    timers = []
+
+    def progress(msg: str) -> None:
+        if msg.startswith("[start] killed") and " pid " in msg:
+            pid = int(msg.rsplit(" pid ", 1)[1].split()[0])
+            timers.append(threading.Timer(2.0, os.kill, (pid, signal.SIGKILL)))
+            timers[-1].start()
+
+    res = run_sweep(specs, tmp_path / "sweep", jobs=1, mode="direct", progress=progress, poll_s=0.1)
+    rows = {r["name"]: r for r in res.rows}
+    assert rows["killed"]["status"] == "failed" and "-9" in rows["killed"]["error"], rows["killed"]
+    assert rows["bad_input"]["status"] == "failed" and "missing.yaml" in rows["bad_input"]["error"]
+    assert rows["good"]["status"] == "completed" and rows["good"]["stable"] is True
+    for name in ("killed", "bad_input"):
+        fail = json.loads((tmp_path / "sweep" / name / "failure.json").read_text())
+        assert fail["status"] == "failed"
+    FAULTS.extend(["sweep: SIGKILL of one run", "sweep: bad input of one run"])
+    print(f"\nsweep: {[(r['name'], r['status'], (r.get('error') or '')[:80]) for r in res.rows]}")
 
 
 def test_report_faults():

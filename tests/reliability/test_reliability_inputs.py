@@ -108,32 +108,55 @@ def _cases(tmp: Path) -> list[tuple[str, list[str], tuple[str, ...]]]:
     ]
 
 
-def test_every_bad_input_exits_2_naming_file_field_value_range(tmp_path):
+#: cases also run as their own `maglev run` process (the rest go through the same cli.main in process)
+SUBPROCESS_CASES = ("speed < 0", "E-factor 0", "duration nan", "domain id", "unknown scenario key", "wrong type",
+                    "groups missing a half magnet", "GMU outside magnet", "zero span", "horizon", "magnet u_max",
+                    "not YAML")
+
+
+def _argv(out: Path, extra: list[str]) -> list[str]:
+    dur = [] if "--duration-s" in extra else ["--duration-s", "0.01"]
+    return ["run", "--mode", "direct", "--out", str(out), "--quiet", *dur, *extra]
+
+
+def _judge(name, want, rc, err, out: Path, problems: list[str]) -> None:
+    ok = rc == 2 and "Traceback" not in err and all(w in err for w in want) and not out.exists()
+    if not ok:
+        problems.append(f"{name}: rc {rc}, out exists {out.exists()}, want {want}: {err.strip()[-600:]}")
+    last = err.strip().splitlines()[-1] if err.strip() else ""
+    print(f"  {name:32s} rc {rc}: {last[:150]}")
+
+
+def test_every_bad_input_exits_2_naming_file_field_value_range(tmp_path, capsys):
+    from maglev_sim import cli
+
     cases = _cases(tmp_path)
-
-    def one(i_case):
-        i, (name, extra, _want) = i_case
+    problems: list[str] = []
+    for i, (name, extra, want) in enumerate(cases):
         out = tmp_path / f"out{i}"
-        return H.run([*H.MAGLEV, "run", "--mode", "direct", "--out", str(out), "--quiet", "--duration-s", "0.01",
-                      *extra] if "--duration-s" not in extra else
-                     [*H.MAGLEV, "run", "--mode", "direct", "--out", str(out), "--quiet", *extra], timeout=180)
-
-    # each case is its own `maglev run` process; a few at a time keeps the wall time down
-    with ThreadPoolExecutor(max_workers=3) as ex:
-        results = list(ex.map(one, enumerate(cases)))
-    problems = []
-    for i, ((name, _extra, want), r) in enumerate(zip(cases, results)):
-        err = r.stderr
-        ok = (r.returncode == 2 and "Traceback" not in err and all(w in err for w in want)
-              and not (tmp_path / f"out{i}").exists())
-        if ok:
-            REJECTED.append(name)
-        else:
-            problems.append(f"{name}: rc {r.returncode}, out exists {(tmp_path / f'out{i}').exists()}, "
-                            f"want {want}: {err.strip()[-600:]}")
-        print(f"  {name:32s} rc {r.returncode}: {err.strip().splitlines()[-1] if err.strip() else ''}")
+        rc = cli.main(_argv(out, extra))
+        err = capsys.readouterr().err
+        with capsys.disabled():
+            _judge(name, want, rc, err, out, problems)
     assert not problems, "\n".join(problems)
-    print(f"\n{len(REJECTED)} invalid inputs rejected via the CLI with exit code 2")
+    REJECTED.extend(name for name, _e, _w in cases)
+
+    # the same through the real executable: exit status, stderr, no traceback
+    sub = [(i, c) for i, c in enumerate(cases) if c[0] in SUBPROCESS_CASES]
+    assert len(sub) == len(SUBPROCESS_CASES)
+
+    def one(item):
+        i, (_name, extra, _want) = item
+        return H.run([*H.MAGLEV, *_argv(tmp_path / f"sub{i}", extra)], timeout=180)
+
+    with ThreadPoolExecutor(max_workers=3) as ex:
+        results = list(ex.map(one, sub))
+    with capsys.disabled():
+        for (i, (name, _extra, want)), r in zip(sub, results):
+            _judge(name + " (process)", want, r.returncode, r.stderr, tmp_path / f"sub{i}", problems)
+    assert not problems, "\n".join(problems)
+    REJECTED.extend(f"{name} (process)" for _i, (name, _e, _w) in sub)
+    print(f"\n{len(cases)} invalid inputs rejected by cli.main with exit code 2, {len(sub)} of them again as processes")
 
 
 def test_existing_run_directory_is_refused_without_overwrite(tmp_path):

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import REPO
+from runtime_util import REPO
 
 EXECUTABLES = {"maglev_sim": ["sim_clock", "maglev"], "maglev_guideway": ["guideway_node"],
                "maglev_vehicle": ["vehicle_node"], "maglev_control": ["controller_node"]}

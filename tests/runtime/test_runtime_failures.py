@@ -13,7 +13,7 @@ import pytest
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
-from conftest import REPO, children, maglev_cmd, pid_alive, wait_for, write_scenario
+from runtime_util import REPO, children, maglev_cmd, pid_alive, wait_for, write_scenario
 from maglev_sim import launch, topics as T
 from maglev_sim.recording.reader import read_run
 

@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 
-from conftest import STABLE, UNSTABLE, run_maglev, write_scenario
+from runtime_util import STABLE, UNSTABLE, run_maglev, write_scenario
 from maglev_sim import launch, topics as T
 from maglev_sim.recording.reader import read_run
 from maglev_sim.results import comparable
@@ -19,7 +19,7 @@ TIMING_TOPICS = {"/diagnostics", CONTROL}
 
 
 def _runs(tmp_path_factory, fields, router_port_name):
-    from conftest import free_port
+    from runtime_util import free_port
 
     base = tmp_path_factory.mktemp(router_port_name)
     cfg = write_scenario(base / "scenario_in.yaml", **fields)

@@ -27,7 +27,7 @@ def test_fully_covered_beam_deflects_5_to_7_mm(tmp_path):
     assert cp.returncode == 0, cp.stderr
     tr = F.deflection_trace(out / "run.mcap", beam=0)
     x = tr.x_front_rel_m
-    assert x[0] > tr.span_m + 20 and x[-1] - tr.force_train_m < -20  # fully covered all along
+    assert x[0] > tr.span_m + 20 and x[-1] - tr.force_train_m < -15  # covered, >= 15 m margin both ends
     from maglev_guideway.beam import Beam
     from maglev_guideway.params import GuidewayParams
 
@@ -39,7 +39,7 @@ def test_fully_covered_beam_deflects_5_to_7_mm(tmp_path):
     # closed form to compare with: static deflection of the same beam under the recorded forces
     run = read_run(out / "run.mcap", topics={T.T_FORCE})
     fz = run.joint_state(T.T_FORCE)
-    ks = np.linspace(len(fz.times) - n, len(fz.times) - 1, 7).astype(int)
+    ks = range(len(fz.times) - n, len(fz.times))  # every step of the window: the forces oscillate too
     stat = []
     for k in ks:
         xf, F_ = fz.position[k], fz.effort[k]

@@ -29,6 +29,8 @@ def test_reduced_sweep_writes_table_and_figures(reduced_sweep):
         assert r["carbody_wk_rms_acc_m_s2"].count(";") == 2  # one per section
     js = json.loads((out / "sweep.json").read_text())
     assert len(js["rows"]) == len(rows) and js["meta"]["wall_time_s"] > 0
+    res = json.loads((out / "resonance.json").read_text())
+    assert {c["E_factor"] for c in res} == set(E_FACTORS) and all(c["f1_hz"] > 5 for c in res)
     for fig in ("fig7", "fig8", "fig9"):
         p = out / f"{fig}.png"
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and 10_000 < p.stat().st_size < 200_000

@@ -37,6 +37,9 @@ def register(sub) -> None:
     p.add_argument("--zenoh-router", default="tcp/127.0.0.1:7447",
                    help="processes mode: router endpoint; the sim clock connects to a router listening there "
                         "or embeds one (default tcp/127.0.0.1:7447, loopback)")
+    p.add_argument("--zenoh-config", default=None, metavar="FILE",
+                   help="processes mode: JSON5 Zenoh config (TLS, user/password) given to every process, "
+                        "for runs across machines (docs/security.md)")
     p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID for the processes (default: env, else 0)")
     p.add_argument("--discovery-timeout-s", type=float, default=60.0,
                    help="processes mode: wait this long [s] for every node to appear")
@@ -150,10 +153,10 @@ def validate_inputs(sc: Scenario, args=None) -> dict:
     _labelled(sc.vehicle_params[0] if sc.vehicle_params else PARAMS_FILE, bringup.chopper_current_max_a, sc)
     _labelled(sc.guideway_params or gw_default(), bringup.build_guideway, sc, mech.length_m)
     mpc = _labelled(sc.controller_params or "controller_node.yaml", bringup.build_controller_params, sc)
-    h = _labelled(f"{src}: step_s", bringup.step_size, sc, mpc)
-    _labelled(f"{src}: step_s", h_ns_of, h)
-    _labelled(f"{src}: step_s", bringup.control_every, mpc, h)
-    groups = _labelled(f"{src}: groups", bringup.build_groups, sc, mech)
+    h = _labelled(src, bringup.step_size, sc, mpc)
+    _labelled(src, h_ns_of, h)
+    _labelled(src, bringup.control_every, mpc, h)
+    groups = _labelled(src, bringup.build_groups, sc, mech)
     for ld in sc.section_loads:
         if ld.section >= mech.n_sections:
             raise ValueError(f"{src}: field 'section_loads[].section' = {ld.section} is out of range "
@@ -161,6 +164,10 @@ def validate_inputs(sc: Scenario, args=None) -> dict:
     if args is not None:
         _number_option("--discovery-timeout-s", getattr(args, "discovery_timeout_s", None), 0.0, 86400.0)
         _number_option("--stall-timeout-s", getattr(args, "stall_timeout_s", None), 0.0, 86400.0)
+        if getattr(args, "zenoh_config", None) is not None:
+            from maglev_sim.bus.router import load_config_file
+
+            load_config_file(args.zenoh_config)
         if getattr(args, "domain_id", None) is not None and not 0 <= args.domain_id <= 232:
             raise ValueError(f"option --domain-id = {args.domain_id} is out of range [0, 232]")
         known = set(launch.expected_nodes(len(groups)))
@@ -209,7 +216,7 @@ def run_bus(sc: Scenario, out: Path, args, interrupted) -> tuple[dict, object]:
                                    stall_timeout_s=args.stall_timeout_s,
                                    discovery_timeout_s=args.discovery_timeout_s,
                                    external=tuple(args.external), interrupted=interrupted,
-                                   zenoh_express=args.zenoh_express)
+                                   zenoh_express=args.zenoh_express, zenoh_config=args.zenoh_config)
     if res.mcap.exists():
         summ = summary_from_mcap(res.mcap)
     else:

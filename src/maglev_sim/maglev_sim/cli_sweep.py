@@ -1,7 +1,7 @@
 """``maglev sweep``: the paper's speed x stiffness study (section VI, Fig. 7-9).
 
 Runs the matrix (each run its own process, ``--jobs`` at a time, resumable), then writes
-``DIR/sweep.csv``, ``DIR/sweep.json`` and, from the recorded MCAP files, ``DIR/fig7.png``,
+``DIR/sweep.csv``, ``DIR/sweep.json``, ``DIR/resonance.json`` (span-passing resonance check) and, from the recorded MCAP files, ``DIR/fig7.png``,
 ``DIR/fig8.png``, ``DIR/fig9.png``.  Exit code 0 when every run finished (completed or
 unstable: an unstable run is a result), 1 when a run failed, 2 on bad input.
 """
@@ -85,6 +85,10 @@ def main(args) -> int:
             "mode": args.mode, "jobs": args.jobs, "ran": res.ran, "skipped": res.skipped,
             "argv": sys.argv[1:]}
     csv_p, json_p = S.write_table(out, res.rows, meta)
+    from maglev_sim.studies import resonance as R
+
+    checks = [c.as_dict() for m in ("dz_rear_mm", "gap_rel_err_rear", "max_midspan_mm") for c in R.check_rows(res.rows, m)]
+    (out / "resonance.json").write_text(json.dumps(checks, indent=2))
     figs = {}
     if not args.no_figures and args.mode != "direct":
         figs = make_figures(out, fig8_speeds=args.fig8_speeds, beam=args.fig_beam, say=say)

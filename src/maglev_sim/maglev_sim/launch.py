@@ -189,7 +189,8 @@ def run_processes(sc: Scenario, out: Path, router: str = "tcp/127.0.0.1:7447", d
                   overwrite: bool = False, stall_timeout_s: float = 5.0, discovery_timeout_s: float = 60.0,
                   log_dir: Path | None = None, external: tuple[str, ...] = (),
                   interrupted: Callable[[], str | None] | None = None,
-                  on_started: Callable[[dict], None] | None = None, zenoh_express: bool = False) -> LaunchResult:
+                  on_started: Callable[[dict], None] | None = None, zenoh_express: bool = False,
+                  zenoh_config: str | None = None) -> LaunchResult:
     """Every node as its own OS process over Zenoh; the sim clock (with the recorder) first.
 
     ``external``: node names not started here (the user starts them by hand, e.g. with
@@ -215,6 +216,8 @@ def run_processes(sc: Scenario, out: Path, router: str = "tcp/127.0.0.1:7447", d
     def start(name: str, cmd: list[str]) -> None:
         if zenoh_express:
             cmd = cmd + ["--zenoh-express"]
+        if zenoh_config is not None:
+            cmd = cmd + ["--zenoh-config", str(zenoh_config)]
         logs[name] = open(log_dir / f"{name}.log", "wb")
         # own session: a terminal's Ctrl-C reaches only us, and we stop the run in order
         procs[name] = subprocess.Popen(cmd, stdout=logs[name], stderr=subprocess.STDOUT, env=env,
@@ -281,9 +284,12 @@ def run_processes(sc: Scenario, out: Path, router: str = "tcp/127.0.0.1:7447", d
     res = json.loads(result_file.read_text()) if result_file.exists() else {}
     status = res.get("status", "failed")
     err = res.get("error")
-    if launcher_error is not None:
+    if launcher_error is not None and status != "failed":
+        # the clock only saw our SIGTERM; when it failed by itself its error names the root cause
         status, err = "failed", launcher_error
     elif interrupted_by is not None:
+        # the launcher forwarded the user's signal to the clock as SIGTERM: name the user's one
+        err = err.replace("interrupted by SIGTERM", f"interrupted by {interrupted_by}", 1) if err else None
         status, err = "interrupted", err or f"interrupted by {interrupted_by}"
     rc = clock.returncode if clock is not None else None
     if not res and err is None:

@@ -45,6 +45,9 @@ def add_bus_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--zenoh-express", action="store_true",
                    help="send every sample at once instead of letting Zenoh batch them (measured slower here: "
                         "a node's burst of publications then costs one system call each)")
+    p.add_argument("--zenoh-config", default=None, metavar="FILE",
+                   help="JSON5 Zenoh config with TLS and user/password settings for multi-machine runs "
+                        "(docs/security.md); endpoints and scouting stay as set by the options")
     p.add_argument("--connect-timeout-s", type=float, default=60.0,
                    help="keep retrying to reach the router for this long [s] (default 60)")
 
@@ -63,11 +66,12 @@ def make_parser(node_name: str, extra_args=()) -> argparse.ArgumentParser:
 
 
 def connect_bus(backend: str, domain_id: int | None, router: str | None, timeout_s: float,
-                should_stop: Callable[[], bool] = lambda: False, express: bool = False):
+                should_stop: Callable[[], bool] = lambda: False, express: bool = False,
+                config_file: str | None = None):
     """Open the bus, retrying while the router is not up yet (ConnectionError after ``timeout_s``)."""
     from maglev_sim.bus import create_bus
 
-    kw = {"express": express} if backend == "zenoh" else {}
+    kw = {"express": express, "config_file": config_file} if backend == "zenoh" else {}
     deadline = time.monotonic() + max(0.0, timeout_s)
     while True:
         try:
@@ -98,14 +102,28 @@ def run_node(node_name: str, build: Callable, argv: list[str] | None = None, ext
         sc = Scenario.from_sources(args.scenario)
         if params_files:
             sc = sc.with_params_files(node_name, params_files)
+        from maglev_sim.cli_run import validate_inputs
+
+        # every parameter source is checked before the node connects to anything
+        n_steps = validate_inputs(sc)["n_steps"]
+        if args.connect_timeout_s < 0 or args.linger_s < 0:
+            raise ValueError(f"--connect-timeout-s {args.connect_timeout_s} / --linger-s {args.linger_s}: "
+                             f"allowed range [0, inf)")
+        if args.zenoh_router is not None:
+            from maglev_sim.bus.router import parse_tcp_endpoint
+
+            parse_tcp_endpoint(args.zenoh_router)
+        if args.zenoh_config is not None:
+            from maglev_sim.bus.router import load_config_file
+
+            load_config_file(args.zenoh_config)
         h = bringup.step_size(sc, bringup.build_controller_params(sc))
-        n_steps = int(round(sc.duration_s / h))
     except ValueError as exc:
         print(f"{node_name}: error: {exc}", file=sys.stderr)
         return 2
     try:
         bus = connect_bus(args.backend, args.domain_id, args.zenoh_router, args.connect_timeout_s,
-                          lambda: bool(stop_requested), express=args.zenoh_express)
+                          lambda: bool(stop_requested), express=args.zenoh_express, config_file=args.zenoh_config)
     except (ConnectionError, ValueError) as exc:
         print(f"{node_name}: error: {exc}", file=sys.stderr)
         return 1

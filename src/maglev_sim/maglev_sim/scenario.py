@@ -89,7 +89,7 @@ class Scenario:
             except FileNotFoundError:
                 raise ValueError(f"{config}: scenario file not found") from None
             except yaml.YAMLError as exc:
-                raise ValueError(f"{config}: not valid YAML ({exc})") from None
+                raise ValueError(f"{config}: not valid YAML ({' '.join(str(exc).split())})") from None
             if raw is None:
                 raw = {}
             if not isinstance(raw, dict):

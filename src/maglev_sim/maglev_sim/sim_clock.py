@@ -194,6 +194,8 @@ class SimClock:
         self.failures: list[dict] = []
         self.violations: list[str] = []
         self.completed = -1
+        #: expected nodes never discovered (a discovery timeout)
+        self.missing: list[str] = []
         self.node.create_subscription(TOPIC_DONE, HEADER, self._on_done, QOS_LOCKSTEP)
         self.node.create_subscription(TOPIC_CONTROL, STRING, self._on_control, QOS_LOCKSTEP)
         self._grant = self.node.create_publisher(TOPIC_GRANT, msgs.CLOCK, QOS_LOCKSTEP)
@@ -277,6 +279,7 @@ class SimClock:
             if not missing:
                 break
             if time.monotonic() > deadline:
+                self.missing = missing
                 raise RunFailed(f"discovery timeout after {self.discovery_timeout_s:g} s: missing node(s) "
                                 f"{', '.join(missing)}")
             self.bus.spin_once(0.02)
@@ -378,7 +381,7 @@ class SimClock:
                     pass
             return
         deadline = time.monotonic() + self.drain_s
-        alive = [n for n in self.expected if n not in self.vanished]
+        alive = [n for n in self.expected if n not in self.vanished and n not in self.missing]
         while time.monotonic() < deadline:
             if self.pump:
                 try:

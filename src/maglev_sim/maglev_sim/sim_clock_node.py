@@ -55,8 +55,8 @@ def main(argv: list[str] | None = None) -> int:
         signal.signal(sig, lambda s, f: signals_seen.append(signal.Signals(s).name))
     endpoint = args.zenoh_router or DEFAULT_ROUTER
     try:
-        router = ensure_router(endpoint)
-        kw = {"express": args.zenoh_express} if args.backend == "zenoh" else {}
+        router = ensure_router(endpoint, args.zenoh_config)
+        kw = {"express": args.zenoh_express, "config_file": args.zenoh_config} if args.backend == "zenoh" else {}
         bus = create_bus(args.backend, domain_id=args.domain_id, router=endpoint, **kw)
     except (ConnectionError, ValueError) as exc:
         print(f"sim_clock: error: cannot reach or embed the Zenoh router at {endpoint}: {exc}", file=sys.stderr)

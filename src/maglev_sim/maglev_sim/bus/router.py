@@ -24,9 +24,9 @@ DEFAULT_ROUTER = "tcp/127.0.0.1:7447"
 
 
 def parse_tcp_endpoint(endpoint: str) -> tuple[str, int]:
-    """``tcp/HOST:PORT`` -> (host, port); IPv6 hosts in brackets.  ValueError otherwise."""
-    if not isinstance(endpoint, str) or not endpoint.startswith("tcp/"):
-        raise ValueError(f"zenoh router endpoint must look like tcp/HOST:PORT, got {endpoint!r}")
+    """``tcp/HOST:PORT`` or ``tls/HOST:PORT`` -> (host, port); IPv6 hosts in brackets.  ValueError otherwise."""
+    if not isinstance(endpoint, str) or not endpoint.startswith(("tcp/", "tls/")):
+        raise ValueError(f"zenoh router endpoint must look like tcp/HOST:PORT (or tls/HOST:PORT), got {endpoint!r}")
     rest = endpoint[4:].split("#", 1)[0]
     host, sep, port = rest.rpartition(":")
     if not sep or not port.isdigit() or not host:
@@ -47,7 +47,32 @@ def is_listening(endpoint: str, timeout_s: float = 0.3) -> bool:
         return False
 
 
-def router_config(endpoint: str, extra_json5: dict[str, str] | None = None):
+def is_loopback_host(host: str) -> bool:
+    """True for 127.0.0.0/8, ::1 and ``localhost``."""
+    import ipaddress
+
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def load_config_file(path: str | None):
+    """A Zenoh config from a JSON5 file (TLS, user/password, access control; see
+    docs/security.md), or an empty one.  ValueError naming the file when it cannot be read."""
+    import zenoh
+
+    if path is None:
+        return zenoh.Config()
+    try:
+        return zenoh.Config.from_file(str(path))
+    except Exception as exc:  # zenoh.ZError: missing file, bad JSON5, unknown key
+        raise ValueError(f"--zenoh-config {path}: not a usable Zenoh configuration ({exc})") from None
+
+
+def router_config(endpoint: str, extra_json5: dict[str, str] | None = None, config_file: str | None = None):
     """Zenoh config of an embedded router: listens on ``endpoint`` only, multicast scouting off.
 
     Gossip scouting stays on (rmw_zenohd's default) so that peers, if any
@@ -58,7 +83,8 @@ def router_config(endpoint: str, extra_json5: dict[str, str] | None = None):
     import zenoh
 
     parse_tcp_endpoint(endpoint)
-    conf = zenoh.Config()
+    # the file brings TLS and authentication; where the router listens is always ours to say
+    conf = load_config_file(config_file) if config_file is not None else zenoh.Config()
     conf.insert_json5("mode", '"router"')
     conf.insert_json5("listen/endpoints", json.dumps([endpoint]))
     conf.insert_json5("connect/endpoints", "[]")
@@ -88,14 +114,21 @@ class RouterHandle:
         self.close()
 
 
-def open_router(endpoint: str = DEFAULT_ROUTER) -> RouterHandle:
+def open_router(endpoint: str = DEFAULT_ROUTER, config_file: str | None = None) -> RouterHandle:
     """Open an embedded router on ``endpoint`` (raises if the port is taken)."""
+    import sys
+
     import zenoh
 
-    return RouterHandle(endpoint, zenoh.open(router_config(endpoint)))
+    host, _port = parse_tcp_endpoint(endpoint)
+    if not is_loopback_host(host):
+        # only on request: the user gave this endpoint; say so, it is reachable from the network
+        print(f"maglev: warning: the embedded Zenoh router listens on {endpoint}, which is not loopback; "
+              f"use TLS and user/password authentication (docs/security.md)", file=sys.stderr)
+    return RouterHandle(endpoint, zenoh.open(router_config(endpoint, config_file=config_file)))
 
 
-def ensure_router(endpoint: str = DEFAULT_ROUTER) -> RouterHandle | None:
+def ensure_router(endpoint: str = DEFAULT_ROUTER, config_file: str | None = None) -> RouterHandle | None:
     """Use the router listening on ``endpoint``, or embed one there.
 
     Returns None when a router was already running (nothing to close), else the
@@ -105,7 +138,7 @@ def ensure_router(endpoint: str = DEFAULT_ROUTER) -> RouterHandle | None:
     if is_listening(endpoint):
         return None
     try:
-        return open_router(endpoint)
+        return open_router(endpoint, config_file)
     except Exception:  # zenoh.ZError: address in use (lost a race) or similar
         if is_listening(endpoint):
             return None

@@ -48,8 +48,11 @@ def session_config(
     connect: Iterable[str] = (DEFAULT_ROUTER,),
     listen: Iterable[str] | None = None,
     extra_json5: dict[str, str] | None = None,
+    config_file: str | None = None,
 ):
-    """Zenoh session config built in code (no file, no environment).
+    """Zenoh session config built in code (no environment), optionally on top of a JSON5 file
+    with TLS / user-password settings (``config_file``, docs/security.md): mode, endpoints and
+    scouting are always set here, so a file cannot open a listening socket or multicast.
 
     Parameters
     ----------
@@ -65,7 +68,12 @@ def session_config(
         raise ValueError(f"zenoh session mode must be 'client' or 'peer', got {mode!r}")
     if listen is None:
         listen = [] if mode == "client" else ["tcp/127.0.0.1:0"]
-    conf = zenoh.Config()
+    if config_file is not None:
+        from maglev_sim.bus.router import load_config_file
+
+        conf = load_config_file(config_file)
+    else:
+        conf = zenoh.Config()
     conf.insert_json5("mode", json.dumps(mode))
     conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
     conf.insert_json5("listen/endpoints", json.dumps(list(listen)))
@@ -284,6 +292,7 @@ class ZenohBus(Bus):
     express : send every sample at once instead of letting Zenoh batch (lower latency, lower throughput)
     enclave : SROS enclave written in tokens (rcl's default is ``/``)
     extra_json5 : further Zenoh config inserts, ``{"key/path": "<json5 value>"}``
+    config_file : JSON5 Zenoh config with TLS / user-password settings (docs/security.md)
     router_handle : an embedded router to close together with this bus
     """
 
@@ -299,13 +308,14 @@ class ZenohBus(Bus):
         enclave: str = "/",
         extra_json5: dict[str, str] | None = None,
         router_handle: RouterHandle | None = None,
+        config_file: str | None = None,
     ) -> None:
         import zenoh
 
         self.domain_id = resolve_domain_id(domain_id)
         self.router = router or DEFAULT_ROUTER
         self.mode, self.express, self.enclave = mode, express, enclave
-        conf = session_config(mode, [self.router], listen, extra_json5)
+        conf = session_config(mode, [self.router], listen, extra_json5, config_file)
         try:
             self._session = zenoh.open(conf)
         except Exception as exc:  # zenoh.ZError

@@ -92,3 +92,37 @@ def check_rows(rows: list[dict], metric: str = "dz_rear_mm", n_max: int = 6) -> 
                 matches.append({"predicted_kmh": p, "nearest_peak_kmh": None, "distance_kmh": None, "matched": False})
         out.append(ResonanceCheck(E, f1, L, metric, pred, peaks, res_all, matches))
     return out
+
+
+def plot_check(rows: list[dict], out, E_factor: float = 1.0, n_max: int = 4):
+    """Δz at rear/middle/front and the largest mid-span deflection over speed, with v_n = f1 L / n dashed."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from pathlib import Path
+
+    sel = sorted((r for r in rows if float(r["E_factor"]) == E_factor and r.get("stable")), key=lambda r: r["speed_kmh"])
+    if not sel:
+        raise ValueError(f"resonance plot: no stable run at E/E0 = {E_factor}")
+    v = [r["speed_kmh"] for r in sel]
+    f1, L = first_frequency_hz(E_factor)
+    fig, ax = plt.subplots(1, 2, figsize=(10, 3.6))
+    for pos in ("rear", "middle", "front"):
+        ax[0].plot(v, [r[f"dz_{pos}_mm"] for r in sel], "o-", ms=3, label=pos)
+    ax[1].plot(v, [r["max_midspan_mm"] for r in sel], "ko-", ms=3)
+    for a in ax:
+        for p in resonance_speeds_kmh(f1, L, n_max):
+            if v[0] <= p <= v[-1]:
+                a.axvline(p, color="r", ls="--", lw=0.8)
+        a.set_xlabel("speed [km/h]")
+        a.grid(alpha=0.3)
+    ax[0].set_ylabel(r"$\Delta z$ [mm]")
+    ax[0].legend(fontsize=8)
+    ax[1].set_ylabel(r"max mid-span deflection [mm]")
+    fig.suptitle(f"Span-passing resonance check, E/E0 = {E_factor:g}: f1 = {f1:.3f} Hz, dashed v_n = f1 L / n")
+    fig.tight_layout()
+    out = Path(out)
+    fig.savefig(out, dpi=80)
+    plt.close(fig)
+    return out
