@@ -30,13 +30,14 @@ class ClosedLoop:
         return self.spectral_radius < 1.0
 
     def continuous_poles(self) -> np.ndarray:
-        """Equivalent continuous poles log(λ)/Ts [1/s]."""
-        return np.log(self.eigs.astype(complex)) / self.Ts_s
+        """Equivalent continuous poles log(λ)/Ts [1/s] (λ = 0, a pure delay, gives -inf)."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.log(self.eigs.astype(complex)) / self.Ts_s
 
     def least_damped(self, n: int = 5) -> list[tuple[float, float]]:
         """The n least damped modes as (frequency [Hz], damping ratio)."""
         p = self.continuous_poles()
-        p = p[np.imag(p) >= 0]
+        p = p[np.isfinite(p) & (np.imag(p) >= 0)]
         wn = np.abs(p)
         zeta = -np.real(p) / np.maximum(wn, 1e-12)
         order = np.argsort(zeta)

@@ -16,7 +16,8 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from maglev_sim.cosim.scheduler import RunResult, build_subsystems, safety_check
+from maglev_sim.cosim.scheduler import (SERIES_KEYS, RunResult, append_series, build_subsystems,
+                                        measure_and_control)
 from maglev_sim.scenario import Scenario
 
 
@@ -44,7 +45,7 @@ def run_reference(sc: Scenario, rtol: float = 1e-9, atol: float = 1e-12, method:
     nd, nh = mech.n_dof, mech.n_hm
     v = sc.speed_m_s
     h = m.h_s
-    series = {k: [] for k in ("t_s", "gap_gmu_m", "z_gmu_m", "current_a", "force_n", "voltage_v", "x_front_m")}
+    series = {k: [] for k in SERIES_KEYS}
     stable, cause = True, None
     wall0 = time.perf_counter()
 
@@ -84,22 +85,9 @@ def run_reference(sc: Scenario, rtol: float = 1e-9, atol: float = 1e-12, method:
     k = 0
     for k in range(m.n_steps):
         # outputs at t_k from the exact plant state (the vehicle/guideway objects hold it)
-        rail_k = gsub.output(k)
-        vo = vsub.output(k, rail_k)
-        cause = safety_check(sc, vo, mech)
-        if cause is not None:
-            stable = False
-        volts = np.empty(nh)
-        for c in csubs:
-            co = c.output(k, vo.gap_gmu_m, vo.zdd_gmu_m_s2, vo.current_a)
-            volts[co.indices] = co.voltage_v
-        series["t_s"].append(vo.t_s)
-        series["gap_gmu_m"].append(vo.gap_gmu_m)
-        series["z_gmu_m"].append(vo.z_gmu_m)
-        series["current_a"].append(vo.current_a)
-        series["force_n"].append(vo.force_n)
-        series["voltage_v"].append(volts)
-        series["x_front_m"].append(vo.x_front_m)
+        _, vo, volts, cause = measure_and_control(k, sc, gsub, vsub, csubs, mech)
+        stable = stable and cause is None
+        append_series(series, vo, volts)
         if cause is not None and sc.stop_on_unsafe:
             break
         y0 = np.concatenate([vsub.q, vsub.qd, vsub.phi, np.ravel(gw.q), np.ravel(gw.qd)])

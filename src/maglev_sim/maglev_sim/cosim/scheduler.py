@@ -89,36 +89,44 @@ def safety_check(sc: Scenario, vo, mech) -> str | None:
     return None
 
 
+SERIES_KEYS = ("t_s", "gap_gmu_m", "z_gmu_m", "current_a", "force_n", "voltage_v", "carbody_acc_m_s2",
+               "x_front_m")
+
+
+def measure_and_control(k: int, sc: Scenario, gsub, vsub, csubs, mech):
+    """Steps 1-3 of the protocol for step k: rail state, vehicle outputs, every group's voltages.
+
+    Returns (rail, vehicle outputs, voltages (n_hm,), safety cause or None).
+    """
+    rail = gsub.output(k)
+    vo = vsub.output(k, rail)
+    cause = safety_check(sc, vo, mech)
+    volts = np.empty(mech.n_hm)
+    for c in csubs:
+        co = c.output(k, vo.gap_gmu_m, vo.zdd_gmu_m_s2, vo.current_a)
+        volts[co.indices] = co.voltage_v
+    return rail, vo, volts, cause
+
+
+def append_series(series: dict, vo, volts) -> None:
+    for key in SERIES_KEYS:
+        series[key].append(volts if key == "voltage_v" else getattr(vo, key))
+
+
 def run_single(sc: Scenario, on_step=None, models=None, keep_series: bool = True) -> RunResult:
     """Run the scenario with direct calls (no bus).  ``on_step(StepRecord)`` sees every step."""
     m, gsub, vsub, csubs = build_subsystems(sc, models)
-    n_hm = m.mech.n_hm
-    series = {k: [] for k in ("t_s", "gap_gmu_m", "z_gmu_m", "current_a", "force_n", "voltage_v",
-                              "carbody_acc_m_s2", "x_front_m")}
+    series = {k: [] for k in SERIES_KEYS}
     series["midspan"] = []
     stable, cause = True, None
     t0 = time.perf_counter()
     k = 0
     for k in range(m.n_steps):
-        rail = gsub.output(k)
-        vo = vsub.output(k, rail)
-        cause = safety_check(sc, vo, m.mech)
-        if cause is not None:
-            stable = False
-        volts = np.empty(n_hm)
-        for c in csubs:
-            co = c.output(k, vo.gap_gmu_m, vo.zdd_gmu_m_s2, vo.current_a)
-            volts[co.indices] = co.voltage_v
+        rail, vo, volts, cause = measure_and_control(k, sc, gsub, vsub, csubs, m.mech)
+        stable = stable and cause is None
         mid = gsub.midspan()
         if keep_series:
-            series["t_s"].append(vo.t_s)
-            series["gap_gmu_m"].append(vo.gap_gmu_m)
-            series["z_gmu_m"].append(vo.z_gmu_m)
-            series["current_a"].append(vo.current_a)
-            series["force_n"].append(vo.force_n)
-            series["voltage_v"].append(volts)
-            series["carbody_acc_m_s2"].append(vo.carbody_acc_m_s2)
-            series["x_front_m"].append(vo.x_front_m)
+            append_series(series, vo, volts)
             series["midspan"].append(mid)
         if on_step is not None:
             on_step(StepRecord(k, rail, vo, volts, mid))
