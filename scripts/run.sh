@@ -9,5 +9,7 @@ cd "$REPO"
 OUT="${OUT:-out}"
 mkdir -p "$OUT"
 maglev guideway info
+maglev guideway moving-load --speed-kmh 600 --force-n 36700 --count 48 --spacing-m 1.55 \
+    --out "$OUT/moving_load_600kmh.csv" --plot "$OUT/moving_load_600kmh.png"
 maglev run --speed-kmh 600 --duration-s 3 --out "$OUT/run_600kmh" --overwrite "$@"
 maglev bag info "$OUT/run_600kmh/run.mcap"

@@ -56,8 +56,9 @@ def test_elastic_guideway_run_is_stable(speed_kmh):
 def test_linearised_closed_loop_on_rigid_guideway_is_stable():
     cl = scenario_closed_loop(Scenario(guideway="rigid"))
     mags = np.abs(cl.eigs)
-    # the three half magnets of each bow magnet act on a 2-DOF body: one combination of their
-    # integrators moves nothing (internal force redistribution), an exact unit eigenvalue each
+    # the middle half magnet of each bow magnet (3 FAPs on a 2-DOF body) has no integral action
+    # of its own (bringup.integral_action): its frozen disturbance estimate is a constant state,
+    # an exact unit eigenvalue each, that nothing excites
     n_unit = int(np.sum(np.abs(mags - 1.0) < 1e-9))
     rest = mags[np.abs(mags - 1.0) >= 1e-9]
     zeta = [z for f, z in cl.least_damped(50) if f > 0.5]

@@ -91,3 +91,18 @@ def test_paper_matrix_and_durations():
         assert s.scenario["extra_beams_behind"] == 1 and s.scenario["approach"] == "rigid"
     with pytest.raises(ValueError, match="E_factor"):
         S.plan(speeds=[100.0], E_factors=[-1.0])
+
+
+def test_report_numbers_from_sweep(reduced_sweep):
+    from maglev_sim.studies import report
+
+    out, _ = reduced_sweep
+    table = report.markdown_table(json.loads((out / "sweep.json").read_text())["rows"])
+    assert len(table.splitlines()) == 2 + len(SPEEDS) * len(E_FACTORS)
+    c = report.comparison(out)
+    assert c["position_order"]["runs"] == len(SPEEDS) * len(E_FACTORS)
+    assert {r["speed_kmh"] for r in c["fig7"]} == set(SPEEDS)  # the E = 1 runs
+    w600 = [r for r in c["fig7"] if r["speed_kmh"] == 600.0][0]
+    # 600 km/h x 0.4 s: the front crossed beam 1 (the beam deflected), the rear never reached it
+    assert w600["max_mm"] > 2.0 and not w600["complete"]
+    assert c["gap_range_mm"]["min"] > 3.0 and c["gap_range_mm"]["max"] < 20.0

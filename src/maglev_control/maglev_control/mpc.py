@@ -153,9 +153,12 @@ class MPCGroup:
     params : controller parameters
     model : linear models of the group's half magnets (arrays of shape (n,))
     s_des_m : desired gap [m], scalar or (n,)
+    integral : (n,) bool, optional: False = this half magnet has no integral action of its own
+        (its disturbance estimate is frozen).  Used for the middle half magnet of a bow magnet:
+        three integrating gap loops on a rigid 2-DOF body would fight over the force split.
     """
 
-    def __init__(self, params: MPCParams, model: HalfMagnetLinearModel, s_des_m) -> None:
+    def __init__(self, params: MPCParams, model: HalfMagnetLinearModel, s_des_m, integral=None) -> None:
         self.params = params
         self.model = model
         self.n = model.n
@@ -170,7 +173,7 @@ class MPCGroup:
         self.observer = KalmanObserver(self.dm, ObserverNoise(
             params.obs_sigma_gap_m, params.obs_sigma_current_a, params.obs_sigma_accel_mps2,
             params.obs_proc_sigma_gap_rate_mps, params.obs_proc_sigma_current_a,
-            params.obs_proc_sigma_disturbance_mps2), params.obs_use_acceleration)
+            params.obs_proc_sigma_disturbance_mps2), params.obs_use_acceleration, integral)
         T_d, T_r = target_maps(self.dm)
         r = self.s_des - model.s0
         self._T_d = T_d                       # (n, 4): per unit d

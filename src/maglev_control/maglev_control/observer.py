@@ -84,12 +84,18 @@ class KalmanObserver:
     use_acceleration : use the accelerometer as a third measurement
     """
 
-    def __init__(self, dm: DiscreteModel, noise: ObserverNoise, use_acceleration: bool) -> None:
+    def __init__(self, dm: DiscreteModel, noise: ObserverNoise, use_acceleration: bool,
+                 integral: np.ndarray | None = None) -> None:
+        """``integral`` (n,) bool: False freezes a half magnet's disturbance estimate (its
+        process noise is made negligible), i.e. no integral action of its own."""
         self.use_acceleration = bool(use_acceleration)
         self.Aa, self.Ba, self.C = augmented_matrices(dm, self.use_acceleration)
         n = self.Aa.shape[0]
-        W = np.diag([0.0, noise.proc_sigma_gap_rate_mps**2, noise.proc_sigma_current_a**2,
-                     noise.proc_sigma_disturbance_mps2**2])
+        integral = np.ones(n, bool) if integral is None else np.asarray(integral, bool)
+        Ws = {}
+        for flag in (True, False):
+            sd = noise.proc_sigma_disturbance_mps2 * (1.0 if flag else 1e-6)
+            Ws[flag] = np.diag([0.0, noise.proc_sigma_gap_rate_mps**2, noise.proc_sigma_current_a**2, sd**2])
         v = [noise.sigma_gap_m**2, noise.sigma_current_a**2]
         if self.use_acceleration:
             v.append(noise.sigma_accel_mps2**2)
@@ -98,9 +104,9 @@ class KalmanObserver:
         self.L = np.empty((n, NA, self.C.shape[1]))
         cache: dict[bytes, np.ndarray] = {}
         for j in range(n):
-            key = self.Aa[j].tobytes() + self.C[j].tobytes()
+            key = self.Aa[j].tobytes() + self.C[j].tobytes() + bytes([int(integral[j])])
             if key not in cache:
-                cache[key] = steady_state_gain(self.Aa[j], self.C[j], W, V)
+                cache[key] = steady_state_gain(self.Aa[j], self.C[j], Ws[bool(integral[j])], V)
             self.L[j] = cache[key]
         self.x_pred = np.zeros((n, NA))  # a-priori estimate xa_{k|k-1}
         self.x_filt = np.zeros((n, NA))  # a-posteriori estimate xa_{k|k}

@@ -36,15 +36,37 @@ def build_vehicle(sc: Scenario):
         over["vehicle_file"] = sc.vehicle_file
     if sc.payload_factor is not None:
         over["payload_factor"] = sc.payload_factor
-    mech = VehicleMechanics.from_params(**over)
-    magnets = MagnetModel.from_params(list(mech.half_magnet_kind))
+    vfile, mfile = vehicle_param_files(sc)
+    mech = VehicleMechanics.from_params(vfile, **over)
+    magnets = MagnetModel.from_params(list(mech.half_magnet_kind), mfile)
     return mech, magnets
+
+
+def vehicle_param_files(sc: Scenario) -> tuple[str | None, str | None]:
+    """(vehicle_node file, magnet file) among the scenario's vehicle parameter files.
+
+    Both are ``vehicle_node`` ROS 2 parameter files; the magnet one has ``magnet.*`` parameters.
+    """
+    import yaml
+
+    vfile = mfile = None
+    for f in sc.vehicle_params:
+        try:
+            doc = yaml.safe_load(open(f)) or {}
+        except (OSError, yaml.YAMLError) as exc:
+            raise ValueError(f"{f}: cannot read vehicle parameter file ({exc})") from None
+        params = (doc.get("vehicle_node") or {}).get("ros__parameters") or {}
+        if any(str(k).startswith("magnet") for k in params):
+            mfile = f
+        else:
+            vfile = f
+    return vfile, mfile
 
 
 def chopper_current_max_a(sc: Scenario) -> float | None:
     from maglev_vehicle.mechanics import read_node_params
 
-    p = read_node_params(sc.vehicle_params[0] if sc.vehicle_params else None)
+    p = read_node_params(vehicle_param_files(sc)[0])
     v = p.get("chopper_current_max_a")
     if v is None:
         return None
@@ -64,7 +86,7 @@ def build_guideway(sc: Scenario, train_length_m: float):
         over["n_modes"] = sc.n_modes
     if sc.damping_ratio is not None:
         over["damping_ratio"] = sc.damping_ratio
-    params = GuidewayParams.from_yaml(**over)
+    params = GuidewayParams.from_yaml(sc.guideway_params, **over)
     beam = Beam(params)
     x_rear = sc.x_front_start_m - train_length_m
     if sc.approach == "rigid":
@@ -77,7 +99,7 @@ def build_guideway(sc: Scenario, train_length_m: float):
 def build_controller_params(sc: Scenario):
     from maglev_control.params import MPCParams
 
-    return MPCParams.from_yaml()
+    return MPCParams.from_yaml(sc.controller_params)
 
 
 def step_size(sc: Scenario, mpc_params) -> float:
@@ -159,7 +181,27 @@ def build_mpc_group(sc: Scenario, mech, magnets, mpc_params, indices: np.ndarray
     from maglev_control.mpc import MPCGroup
 
     control_every(mpc_params, h_s)  # validates the step ratio
-    return MPCGroup(mpc_params, design_model(mech, magnets, indices, mech.s_des_m), mech.s_des_m)
+    integral = integral_action(mech)[np.asarray(indices, dtype=np.int64)]
+    return MPCGroup(mpc_params, design_model(mech, magnets, indices, mech.s_des_m), mech.s_des_m, integral)
+
+
+def integral_action(mech) -> np.ndarray:
+    """(n_hm,) bool: which half magnets integrate their gap error (offset-free).
+
+    A magnet body with more half magnets than DOF (the bow magnet: 3 FAPs, heave and pitch)
+    cannot have every gap integrate: one combination of the integrators would only shift force
+    between the half magnets (an undamped closed-loop mode), and on a curved rail — three GMUs
+    never on one straight line — it would wind up.  Its inner half magnets control without
+    integral action; the two outer ones remove the offset of the body's heave and pitch.
+    """
+    out = np.ones(mech.n_hm, dtype=bool)
+    mag = np.asarray(mech.half_magnet_magnet)
+    for b in np.unique(mag):
+        hm = np.flatnonzero(mag == b)
+        if len(hm) > 2:
+            order = hm[np.argsort(np.asarray(mech.fap_x_m)[hm])]
+            out[order[1:-1]] = False
+    return out
 
 
 def control_every(mpc_params, h_s: float) -> int:
