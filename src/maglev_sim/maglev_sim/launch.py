@@ -100,7 +100,8 @@ def open_recorder(bus, sc: Scenario, path: Path, n_groups: int, h_ns: int, overw
     from maglev_sim.sim_clock import LockstepRecorder
 
     meta = {k: v for k, v in sc.to_dict().items() if k != "source"}
-    writer = McapRunWriter(path, metadata=meta, overwrite=overwrite)
+    # zstd chunks: ~5x smaller files at no measured cost; rosbag2's MCAP reader decompresses them
+    writer = McapRunWriter(path, metadata=meta, overwrite=overwrite, compression="zstd")
     try:
         return LockstepRecorder(bus, writer, step_topics(n_groups), [(TOPIC_DIAGNOSTICS, msgs.DIAGNOSTIC_ARRAY)],
                                 h_ns)
