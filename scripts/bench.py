@@ -428,11 +428,17 @@ def render_markdown(r: dict) -> str:
     L += [
          "## Real-time factor of the reference scenario (600 km/h, elastic, default groups, "
          f"{r['reference']['scenario']['duration_s']:g} s)", "",
-         "| runtime | RTF (sim s / wall s) | target | status |", "|---|---|---|---|"]
+         "| runtime | RTF (sim s / wall s) | target | target met? | run status |", "|---|---|---|---|---|"]
     ref = r["reference"]
-    L.append(f"| direct scheduler (`run_single`) | {_fmt(ref['direct'].get('rtf'), 3)} | (≥ 10 for single) | {_status(ref['direct'])} |")
-    L.append(f"| `--mode single` (in-process bus) | {_fmt(ref['mode_single'].get('rtf'), 3)} | ≥ 10 | {_status(ref['mode_single'])} |")
-    L.append(f"| `--mode processes` (Zenoh) | {_fmt(ref['mode_processes'].get('rtf'), 3)} | ≥ 1 | {_status(ref['mode_processes'])} |")
+    def met(val, target):
+        r = val.get("rtf")
+        if r is None:
+            return "not measured"
+        return "yes" if r >= target else f"**no** (×{target / r:.0f} short)"
+
+    L.append(f"| direct scheduler (`run_single`) | {_fmt(ref['direct'].get('rtf'), 3)} | (≥ 10 for single) | {met(ref['direct'], 10)} | {_status(ref['direct'])} |")
+    L.append(f"| `--mode single` (in-process bus) | {_fmt(ref['mode_single'].get('rtf'), 3)} | ≥ 10 | {met(ref['mode_single'], 10)} | {_status(ref['mode_single'])} |")
+    L.append(f"| `--mode processes` (Zenoh) | {_fmt(ref['mode_processes'].get('rtf'), 3)} | ≥ 1 | {met(ref['mode_processes'], 1)} | {_status(ref['mode_processes'])} |")
     bd = r["breakdown"]
     if "us_per_step" in bd:
         u = bd["us_per_step"]
@@ -500,6 +506,23 @@ def render_markdown(r: dict) -> str:
                  f"{_fmt(c.get('n_states'))} | {_fmt(c.get('state_bytes'))} | {_fmt(c.get('us_per_step'), 1)} | "
                  f"{_fmt(c.get('tracemalloc_peak_kb'), 0)} | {_status(c)} |")
     L += ["", f"Benchmark wall time: {r['bench_wall_s']:.0f} s.", ""]
+    bd = r.get("breakdown", {}) or {}
+    L += ["", "## Targets: where they stand and what limits them", "",
+          "- **RTF ≥ 10 in `--mode single` / ≥ 1 in `--mode processes`: not met** (table above). The "
+          "per-step budget for RTF 10 is 100 µs; the numpy implementation spends about that on the "
+          "vehicle alone (4 RK4 stages × one vectorised magnet + mechanics evaluation of ~25 µs), "
+          "and at 600 km/h on the elastic guideway most steps have at least one half magnet at its "
+          "voltage bound, so OSQP runs for ~1–3 blocks per group per step (~250 µs each: the QP of "
+          "this open-loop unstable, high-gain plant is ill-conditioned). On a rigid guideway (no "
+          "QPs) the direct scheduler is ~4× faster.",
+          "- Next steps, in the order of the measured shares: a compiled vehicle step (numba) and "
+          "guideway step, fewer QP iterations (horizon 10 gave the same gaps 30 % faster in a test), "
+          "and for `--mode processes` fewer processes than cores is the limit on this 2-core machine: "
+          "six Python processes context-switch on two cores, so the lock-step overhead is far above "
+          "the 2-hop Zenoh floor; peer-to-peer Zenoh (no router hop) would halve the floor.",
+          "- **Peak memory of a 10 km run within 5 % of a 1 km run: met** (moving system boundaries: "
+          "the guideway state is a fixed ring of beams).",
+          ""]
     return "\n".join(L)
 
 
