@@ -215,7 +215,7 @@ def plot_fig7(traces: list[DeflectionTrace], out: str | Path) -> Path:
 def plot_fig8(runs: list[dict[str, GapTrace]], out: str | Path, x_window_m: tuple[float, float] | None = None) -> Path:
     """Fig. 8: Δs/s_des (top) and z/z_nom (bottom) at rear, middle, front over the GMU's x; dashed: beam ends.
 
-    ``x_window_m`` defaults to beams 1..3, [L, 4 L].
+    ``x_window_m`` defaults to beams 1 and 2, [L, 3 L] (the paper scenarios' rear crosses beams 0-2).
     """
     plt = _plt()
     if not runs:
@@ -225,11 +225,11 @@ def plot_fig8(runs: list[dict[str, GapTrace]], out: str | Path, x_window_m: tupl
     if x_window_m:
         lo, hi = x_window_m
     else:
-        lo, hi = span, 4 * span
+        lo, hi = span, 3 * span
         reach = min(float(np.max(r["rear"].x_m)) for r in runs)
         if reach < hi:  # a short run: show what every run recorded on the elastic guideway
-            lo, hi = 0.0, float(max(np.max(r["front"].x_m) for r in runs))
-            warnings.warn(f"fig8: the rear GMU of some run never reached x = {4 * span:.1f} m; "
+            lo, hi = 0.0, float(min(np.max(r["front"].x_m) for r in runs))
+            warnings.warn(f"fig8: the rear GMU of some run never reached x = {3 * span:.1f} m; "
                           f"showing x in [{lo:.1f}, {hi:.1f}] m")
     fig, axes = plt.subplots(2, 3, figsize=(12, 5.6), sharex=True, sharey="row")
     cmap = plt.get_cmap("plasma")

@@ -34,8 +34,12 @@ def resonance_speeds_kmh(f1_hz: float, span_m: float, n_max: int = 6) -> np.ndar
     return f1_hz * span_m / n * 3.6
 
 
-def local_maxima(speeds: np.ndarray, values: np.ndarray) -> list[float]:
-    """Speeds of the interior local maxima of ``values`` over sorted ``speeds`` (NaNs skipped)."""
+def local_maxima(speeds: np.ndarray, values: np.ndarray, min_rel_prominence: float = 0.02) -> list[float]:
+    """Speeds of the interior local maxima of ``values`` over sorted ``speeds`` (NaNs skipped).
+
+    A maximum counts when it is >= both neighbours and exceeds the lower one by at least
+    ``min_rel_prominence`` of its value (so numerical ripples on a plateau are not peaks).
+    """
     v, y = np.asarray(speeds, float), np.asarray(values, float)
     ok = np.isfinite(y)
     v, y = v[ok], y[ok]
@@ -43,7 +47,9 @@ def local_maxima(speeds: np.ndarray, values: np.ndarray) -> list[float]:
     v, y = v[order], y[order]
     if v.size < 3:
         return []
-    i = np.flatnonzero((y[1:-1] > y[:-2]) & (y[1:-1] >= y[2:])) + 1
+    c, lft, rgt = y[1:-1], y[:-2], y[2:]
+    prom = c - np.minimum(lft, rgt) >= min_rel_prominence * np.abs(c)
+    i = np.flatnonzero((c > lft) & (c >= rgt) & prom) + 1
     return [float(x) for x in v[i]]
 
 
