@@ -43,6 +43,15 @@ def _gw_params(**changes) -> dict:
     return raw
 
 
+def _vehicle(**changes) -> dict:
+    """The packaged vehicle_node parameters with some changed (a complete, otherwise valid file)."""
+    from maglev_vehicle.mechanics import PARAMS_FILE
+
+    raw = yaml.safe_load(PARAMS_FILE.read_text())["vehicle_node"]["ros__parameters"]
+    raw.update(changes)
+    return raw
+
+
 def _magnet(**std_changes) -> dict:
     from maglev_vehicle.magnet_params import default_config_path
 
@@ -62,8 +71,8 @@ def _cases(tmp: Path) -> list[tuple[str, list[str], tuple[str, ...]]]:
     mpc_h = _node_file(tmp, "mpc_h", "controller_node", {"horizon": -1})
     mpc_nan = _node_file(tmp, "mpc_nan", "controller_node", {"q_gap": float("nan")})
     mag = _node_file(tmp, "mag_u", "vehicle_node", _magnet(u_max_v=-5.0))
-    veh_key = _node_file(tmp, "veh_key", "vehicle_node", {"chopper_current_max_a": 75.0, "turbo": True})
-    veh_i = _node_file(tmp, "veh_i", "vehicle_node", {"chopper_current_max_a": 0.0})
+    veh_key = _node_file(tmp, "veh_key", "vehicle_node", _vehicle(turbo=True))
+    veh_i = _node_file(tmp, "veh_i", "vehicle_node", _vehicle(chopper_current_max_a=0.0))
     notyaml = tmp / "broken.yaml"
     notyaml.write_text("scenario: {speed_kmh: [1, 2\n")
     half = list(range(48))
