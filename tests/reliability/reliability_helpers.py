@@ -12,6 +12,8 @@ import sys
 import time
 from pathlib import Path
 
+from proc_util import children, free_port, pid_alive, wait_for  # noqa: F401
+
 import numpy as np
 import yaml
 
@@ -22,12 +24,6 @@ ENV = dict(os.environ, PYTHONUNBUFFERED="1", MAGLEV_NO_ROS2="1")
 #: a run long enough to be killed in the middle of (rigid guideway: cheapest steps)
 LONG = {"speed_kmh": 100.0, "duration_s": 60.0, "guideway": "rigid"}
 SHORT = {"speed_kmh": 100.0, "duration_s": 0.05, "guideway": "rigid"}
-
-
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def endpoint() -> str:
@@ -50,39 +46,6 @@ def start(cmd: list[str]) -> subprocess.Popen:
 
 def run(cmd: list[str], timeout: float = 120) -> subprocess.CompletedProcess:
     return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=REPO, env=ENV)
-
-
-def children(pid: int) -> dict[int, str]:
-    """{pid: command line} of the direct children of ``pid``."""
-    out = {}
-    for d in Path("/proc").iterdir():
-        if not d.name.isdigit():
-            continue
-        try:
-            ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
-            if ppid == pid:
-                out[int(d.name)] = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
-        except (OSError, ValueError, IndexError):
-            continue
-    return out
-
-
-def pid_alive(pid: int) -> bool:
-    try:
-        stat = Path(f"/proc/{pid}/stat").read_text()
-    except OSError:
-        return False
-    return stat.rsplit(")", 1)[1].split()[0] != "Z"
-
-
-def wait_for(pred, timeout_s: float, what: str, interval: float = 0.1):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        v = pred()
-        if v:
-            return v
-        time.sleep(interval)
-    raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
 
 
 def recorded_steps(path: Path) -> int:
