@@ -43,7 +43,7 @@ GUIDEWAY = {
 MPC = {
     "Ts_s": (0.0, 0.1, True, False), "horizon": (1, 500, False, True), "q_gap": (0.0, 1e20, True, False),
     "q_gap_rate": (0.0, 1e20, False, False), "r_voltage": (0.0, 1e20, True, False),
-    "obs_sigma_gap_m": (0.0, 1e6, True, False), "target_filter_hz": (0.0, 1e3, False, False),
+    "obs_sigma_gap_m": (0.0, 1e6, True, False),
     "osqp_max_iter": (1, 10_000_000, False, True), "osqp_rho": (0.0, 1e6, True, False),
 }
 MAGNET_KIND = {

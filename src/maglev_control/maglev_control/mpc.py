@@ -78,11 +78,6 @@ class CondensedQP:
     K_N: np.ndarray
     K: np.ndarray
     P: np.ndarray
-    #: (n, N, NX): e_{k+1} response to a disturbance mismatch δ held over the horizon
-    Lam: np.ndarray = None
-    #: (n, N): cost gradient per unit δ; V* = -K_N e0 - K_Nd δ
-    F_d: np.ndarray = None
-    K_Nd: np.ndarray = None
 
 
 def condense(dm: DiscreteModel, Q: np.ndarray, R: float, N: int) -> CondensedQP:
@@ -115,17 +110,7 @@ def condense(dm: DiscreteModel, Q: np.ndarray, R: float, N: int) -> CondensedQP:
     F = np.einsum("nmkj,nkjl->nml", GW, Phi)
     H = 0.5 * (H + np.swapaxes(H, 1, 2))
     K_N = np.linalg.solve(H, F)
-    # a constant disturbance mismatch δ (estimate minus the slowly filtered one the target uses)
-    Lam = np.empty((n, N, NX))
-    acc = np.zeros((n, NX))
-    Akj = dm.E.copy()
-    for k in range(N):
-        acc = acc + Akj
-        Lam[:, k] = acc
-        Akj = np.einsum("nij,nj->ni", dm.A, Akj)
-    F_d = np.einsum("nmkj,nkj->nm", GW, Lam)
-    K_Nd = np.linalg.solve(H, F_d[..., None])[..., 0]
-    return CondensedQP(Phi=Phi, Gamma=Gamma, H=H, F=F, K_N=K_N, K=K, P=P, Lam=Lam, F_d=F_d, K_Nd=K_Nd)
+    return CondensedQP(Phi=Phi, Gamma=Gamma, H=H, F=F, K_N=K_N, K=K, P=P)
 
 
 def target_maps(dm: DiscreteModel) -> tuple[np.ndarray, np.ndarray]:
@@ -181,13 +166,6 @@ class MPCGroup:
         self._build_constraints()
         self._setup_osqp()
         self._setup_fast_path()
-        # first-order low-pass of the disturbance estimate used by the target calculation
-        # (0 = no filter): the state estimate still uses the fast d, but the steady-state target
-        # only follows slow disturbances, so the magnet does not cancel the primary-spring force
-        # at the chassis modes' frequencies (an integrating loop would feed them negative damping)
-        fc = params.target_filter_hz
-        self._alpha_d = 1.0 if fc <= 0 else 1.0 - float(np.exp(-2 * np.pi * fc * params.Ts_s))
-        self.d_target = np.zeros(n)
         self._last = None  # {block: (V, y)} of the previous step's successful block solves (warm start)
         self.last_V = np.zeros((n, N))
         self.stats = dict(steps=0, qp_solves=0, block_solves=0, refined=0, unconstrained_steps=0, failures=0,
@@ -223,21 +201,21 @@ class MPCGroup:
         self._Ac_rest = np.ascontiguousarray(self.Ac[:, self.N:, :])
 
     def _setup_fast_path(self) -> None:
-        """One stacked linear map from ``[e0, δ]`` (n, 4) to everything a step needs.
+        """One stacked linear map from ``e0`` (n, NX) to everything a step needs.
 
         Rows (per half magnet): V* (N), the free response of the constrained outputs (current,
         and the gap if the window is on; (nc - N)), and those outputs' response to V*
         (``Ac_rest V*``; (nc - N)).  One batched matmul replaces five einsums.
         """
         qp, N = self.qp, self.N
-        K_aug = np.concatenate([qp.K_N, qp.K_Nd[..., None]], axis=2)                  # (n, N, 4)
-        free = [np.concatenate([qp.Phi[:, :, IDX_CURRENT, :], qp.Lam[:, :, IDX_CURRENT, None]], axis=2)]
+        K_aug = qp.K_N                                                                 # (n, N, NX)
+        free = [qp.Phi[:, :, IDX_CURRENT, :]]
         base = [self.model.i0]
         if self.params.gap_window_enable:
-            free.append(np.concatenate([qp.Phi[:, :, IDX_GAP, :], qp.Lam[:, :, IDX_GAP, None]], axis=2))
+            free.append(qp.Phi[:, :, IDX_GAP, :])
             base.append(self.model.s0)
-        free = np.concatenate(free, axis=1)                                            # (n, nc-N, 4)
-        pred = -np.matmul(self._Ac_rest, K_aug)                                        # (n, nc-N, 4)
+        free = np.concatenate(free, axis=1)                                            # (n, nc-N, NX)
+        pred = -np.matmul(self._Ac_rest, K_aug)                                        # (n, nc-N, NX)
         self._W_step = np.ascontiguousarray(np.concatenate([-K_aug, free, pred], axis=1))
         self._n_rest = self.nc - N
         self._neg_u_max = -self.model.u_max
@@ -290,7 +268,6 @@ class MPCGroup:
             xa[:, IDX_CURRENT] = np.broadcast_to(np.asarray(i_meas, float), (self.n,)) - m.i0
         xa[:, IDX_DIST] = -np.einsum("ni,ni->n", self.dm.C_acc, xa[:, :NX])
         self.observer.reset(xa)
-        self.d_target = xa[:, IDX_DIST].copy()
         self._last = None
         self.last_V = np.zeros((self.n, self.N))
 
@@ -316,15 +293,11 @@ class MPCGroup:
         if self.observer.use_acceleration:
             y[:, 2] = a_meas
         xa = self.observer.correct(y)
-        self.d_target += self._alpha_d * (xa[:, IDX_DIST] - self.d_target)
-        x_s, u_s = self.target(self.d_target)
+        x_s, u_s = self.target(xa[:, IDX_DIST])
         e0 = xa[:, :NX] - x_s
-        # the plant keeps the fast estimate d over the horizon; the target follows it slowly
-        delta = xa[:, IDX_DIST] - self.d_target
-        e_aug = np.concatenate([e0, delta[:, None]], axis=1)
-        r = np.matmul(self._W_step, e_aug[:, :, None])[:, :, 0]
+        r = np.matmul(self._W_step, e0[:, :, None])[:, :, 0]
         N, nr = self.N, self._n_rest
-        V_star = r[:, :N]                 # = the LQR sequence when delta = 0 (no target filter)
+        V_star = r[:, :N]                 # = the LQR sequence
         lo, hi = self._bounds_from(x_s, u_s, r[:, N:N + nr])
         z = np.concatenate([V_star, r[:, N + nr:]], axis=1)   # Ac V*
         feasible = np.all((z >= lo) & (z <= hi), axis=1)
@@ -332,7 +305,7 @@ class MPCGroup:
             V = V_star
             self.stats["unconstrained_steps"] += 1
         else:
-            V = self._solve_qp(e0, lo, hi, V_star, feasible, delta)
+            V = self._solve_qp(e0, lo, hi, V_star, feasible)
         du = u_s + V[:, 0]
         u = np.minimum(np.maximum(m.u0 + du, self._neg_u_max), m.u_max)
         self.observer.predict(u - m.u0)
@@ -351,18 +324,14 @@ class MPCGroup:
             off[:, N * (r + 1):N * (r + 2)] = (base + x_s[:, ix])[:, None] + free_rest[:, N * r:N * (r + 1)]
         return self.c_lo - off, self.c_hi - off
 
-    def _bounds(self, e0, x_s, u_s, delta=None):
+    def _bounds(self, e0, x_s, u_s):
         """Bounds (n, nc) on Ac V for the current state: absolute bounds minus the free response."""
         m, N = self.model, self.N
         free_i = np.einsum("nki,ni->nk", self.qp.Phi[:, :, IDX_CURRENT, :], e0)
-        if delta is not None:
-            free_i = free_i + self.qp.Lam[:, :, IDX_CURRENT] * delta[:, None]
         off = [np.broadcast_to((m.u0 + u_s)[:, None], (self.n, N)),
                (m.i0 + x_s[:, IDX_CURRENT])[:, None] + free_i]
         if self.params.gap_window_enable:
             free_s = np.einsum("nki,ni->nk", self.qp.Phi[:, :, IDX_GAP, :], e0)
-            if delta is not None:
-                free_s = free_s + self.qp.Lam[:, :, IDX_GAP] * delta[:, None]
             off.append((m.s0 + x_s[:, IDX_GAP])[:, None] + free_s)
         off = np.concatenate(off, axis=1)
         return self.c_lo - off, self.c_hi - off
@@ -382,11 +351,9 @@ class MPCGroup:
         s.update_settings(eps_abs=p.osqp_eps_abs, eps_rel=p.osqp_eps_rel)
         return res2 if res2.info.status_val in _OK_STATUSES and res2.x is not None else res
 
-    def _solve_qp(self, e0, lo, hi, V_star, feasible, delta=None) -> np.ndarray:
+    def _solve_qp(self, e0, lo, hi, V_star, feasible) -> np.ndarray:
         """Solve the blocks that need it; a failed block gets its (saturated) LQR sequence."""
         grad = np.einsum("nki,ni->nk", self.qp.F, e0)
-        if delta is not None:
-            grad = grad + self.qp.F_d * delta[:, None]
         q = grad * self._scale[:, None]
         auto = self.params.qp_mode == "auto"
         todo = np.flatnonzero(~feasible) if auto else np.arange(self.n)

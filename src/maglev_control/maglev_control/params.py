@@ -105,7 +105,6 @@ class MPCParams:
     obs_proc_sigma_gap_rate_mps: float = 1.0e-4
     obs_proc_sigma_current_a: float = 0.01
     obs_proc_sigma_disturbance_mps2: float = 0.05
-    target_filter_hz: float = 0.0
     qp_mode: str = "auto"
     osqp_eps_abs: float = 1.0e-6
     osqp_eps_rel: float = 1.0e-6
@@ -132,7 +131,6 @@ class MPCParams:
             _check_real(name, getattr(self, name), 0.0, 1e6)
         for name in ("obs_proc_sigma_gap_rate_mps", "obs_proc_sigma_current_a"):
             _check_real(name, getattr(self, name), 0.0, 1e6, lo_open=False)
-        _check_real("target_filter_hz", self.target_filter_hz, 0.0, 1e3, lo_open=False)
         if self.qp_mode not in QP_MODES:
             raise ValueError(f"qp_mode: {self.qp_mode!r} is not allowed; allowed one of {QP_MODES}")
         _check_real("osqp_eps_abs", self.osqp_eps_abs, 0.0, 1.0, lo_open=False)

@@ -36,7 +36,6 @@ controller_node:
     obs_proc_sigma_gap_rate_mps: 1.0e-4      # [E] per-sample gap-rate process noise (unmodelled forces, ~0.1 m/s^2 over 1 ms)
     obs_proc_sigma_current_a: 0.01           # [E] per-sample current process noise (chopper ripple, model error)
     obs_proc_sigma_disturbance_mps2: 0.703    # [D] per-sample random-walk step of the disturbance acceleration (integral action speed); closed-loop design
-    target_filter_hz: 0.0       # [E] low-pass of the disturbance used by the target calculation; 0 = off (consistent offset-free MPC). >0 softens the integral action but makes constrained predictions ignore the fast disturbance
     qp_mode: auto               # [E] auto: use the exact unconstrained optimum when it is feasible, OSQP otherwise; always: OSQP every step
     osqp_eps_abs: 1.0e-6        # [E] OSQP absolute tolerance (scaled cost O(1); variables in V)
     osqp_eps_rel: 1.0e-6        # [E] OSQP relative tolerance

@@ -86,18 +86,18 @@ def closed_loop(mech, magnets, mpcs: list, groups: list[np.ndarray], Ts_s: float
     from maglev_control.model import NX
 
     na = NX + 1
-    # per half magnet: observer a-priori estimate (4) and the filtered target disturbance (1)
-    nc = na + 1
-    nz = nx + h + nc * h
+    # per half magnet: the observer's a-priori estimate [x̂; d̂]
+    nz = nx + h + na * h
     Acl = np.zeros((nz, nz))
     iu = slice(nx, nx + h)
     for mpc, idx in zip(mpcs, groups):
         obs = mpc.observer
-        K = mpc.qp.K              # (g, 3)
-        Td = mpc._T_d             # (g, 4): [x_s; u_s] per unit d
+        K = mpc.qp.K              # (g, NX)
+        Td = mpc._T_d             # (g, NX + 1): [x_s; u_s] per unit d
         for j, hm in enumerate(np.asarray(idx)):
             L, C, Aa, Ba = obs.L[j], obs.C[j], obs.Aa[j], obs.Ba[j]
             ny = C.shape[0]
+            # Δu = u_s - K (x̂_f - x_s) = Kt x̂_f, with the target linear in d̂
             Kt = np.zeros(na)
             Kt[:NX] = -K[j]
             Kt[NX] = Td[j, NX] + K[j] @ Td[j, :NX]
@@ -105,27 +105,11 @@ def closed_loop(mech, magnets, mpcs: list, groups: list[np.ndarray], Ts_s: float
             Hx = [Hs[hm], Hi[hm]] + ([Ha[hm]] if ny == 3 else [])
             Hu = [np.zeros(h), Hiu[hm]] + ([np.zeros(h)] if ny == 3 else [])
             Hx, Hu = np.array(Hx), np.array(Hu)
-            base = nx + h + nc * hm
-            io = slice(base, base + nc)
-            a = mpc._alpha_d
+            io = slice(nx + h + na * hm, nx + h + na * (hm + 1))
             F = np.eye(na) - L @ C                      # x̂_f = F x̂_p + L y
-            # d_t' = (1-a) d_t + a d̂_f ;  Δu = -K x̂_f[:3] + (Td[3] + K·Td[:3]) d_t'
-            e3 = np.zeros(na); e3[NX] = 1.0
-            Kx = np.zeros(na); Kx[:NX] = -K[j]
-            kd = Kt[NX]
-            # as maps of z = [x̂_p (4), d_t (1)], x and u_prev:
-            df_z = np.hstack([F, np.zeros((na, 1))])    # x̂_f from z
-            dt_z = a * (e3 @ df_z); dt_z[na] += 1.0 - a  # d_t' from z
-            dt_x = a * (e3 @ L @ Hx)
-            dt_u = a * (e3 @ L @ Hu)
-            # feedforward of the mismatch δ = d̂_f - d_t' (MPC prediction keeps the fast d)
-            kdd = mpc.qp.K_Nd[j, 0]
-            dd_z = e3 @ df_z - dt_z
-            dd_x = e3 @ L @ Hx - dt_x
-            dd_u = e3 @ L @ Hu - dt_u
-            du_xp = Kx @ df_z + kd * dt_z - kdd * dd_z
-            du_x = Kx @ L @ Hx + kd * dt_x - kdd * dd_x
-            du_u = Kx @ L @ Hu + kd * dt_u - kdd * dd_u
+            du_xp = Kt @ F
+            du_x = Kt @ L @ Hx
+            du_u = Kt @ L @ Hu
             # plant input and u_prev
             Acl[:nx, io] += np.outer(Bd[:, hm], du_xp)
             Acl[:nx, :nx] += np.outer(Bd[:, hm], du_x)
@@ -133,14 +117,11 @@ def closed_loop(mech, magnets, mpcs: list, groups: list[np.ndarray], Ts_s: float
             Acl[nx + hm, io] = du_xp
             Acl[nx + hm, :nx] = du_x
             Acl[nx + hm, iu] = du_u
-            # observer: x̂_p' = Aa x̂_f + Ba Δu ; filter state d_t'
-            ip = slice(base, base + na)
-            Acl[ip, io] = Aa @ df_z + np.outer(Ba, du_xp)
-            Acl[ip, :nx] = Aa @ L @ Hx + np.outer(Ba, du_x)
-            Acl[ip, iu] = Aa @ L @ Hu + np.outer(Ba, du_u)
-            Acl[base + na, io] = dt_z
-            Acl[base + na, :nx] = dt_x
-            Acl[base + na, iu] = dt_u
+            # observer: x̂_p' = Aa x̂_f + Ba Δu = (Aa + Ba Kt) x̂_f
+            G = Aa + np.outer(Ba, Kt)
+            Acl[io, io] = G @ F
+            Acl[io, :nx] = G @ L @ Hx
+            Acl[io, iu] = G @ L @ Hu
     Acl[:nx, :nx] += Ad
     eigs = np.linalg.eigvals(Acl)
     return ClosedLoop(Acl, eigs, float(np.max(np.abs(eigs))), Ts_s)
