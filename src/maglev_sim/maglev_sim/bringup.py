@@ -157,8 +157,6 @@ def design_model(mech, magnets, indices: np.ndarray, s_des: float, kind: str = "
     eq = magnets.equilibrium(np.full(mech.n_hm, s_des), F0)
     if kind == "magnet_on_primary":
         m_eff, k_p = magnet_on_primary(mech)
-    elif kind == "magnet_mass":
-        m_eff, k_p = magnet_on_primary(mech)[0], np.zeros(mech.n_hm)
     elif kind == "magnetic_wheel":
         m_eff, k_p = F0 / G, np.zeros(mech.n_hm)
     else:
