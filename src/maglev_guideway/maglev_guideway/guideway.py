@@ -226,6 +226,10 @@ class Guideway:
             return 0.0
         return float(self._psi_mid @ self.q[self._slot_by_offset[off]])
 
+    def ring_midspan_deflections(self) -> np.ndarray:
+        """Mid-span deflection [m, down] of the beam in every ring slot, shape (n_beams,), slot order."""
+        return self.q @ self._psi_mid
+
     def nodal_coordinates(self) -> np.ndarray:
         """Nodal [w, phi] of every node of every ring slot, shape (n_beams, n_nodes, 2) [m, rad]."""
         return np.einsum("njk,bk->bnj", self.beam.mode_nodes, self.q)

@@ -63,7 +63,7 @@ class GuidewaySubsystem:
         ids = np.array(self.gw.beam_ids, dtype=np.int64)
         if self.rigid:
             return ids, np.zeros(len(ids))
-        return ids, np.array([self.gw.midspan_deflection(int(b)) for b in ids])
+        return ids, self.gw.ring_midspan_deflections()
 
     def midspan_with_rate(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(beam_ids, mid-span deflection [m], its rate [m/s]) of every ring beam."""
