@@ -13,6 +13,8 @@
   <exec_depend>maglev_vehicle</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
+  <!-- compiled active-set kernel of the MPC (active_set.py); OSQP comes from pip (setup.py) -->
+  <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

@@ -45,7 +45,7 @@ def test_batched_group_equals_single_half_magnets(mode):
 
 
 def test_solver_failure_uses_saturated_lqr_fallback_and_counts():
-    p, model, pl = _group_setup(4, osqp_max_iter=1, osqp_polishing=False)
+    p, model, pl = _group_setup(4, osqp_max_iter=1, osqp_polishing=False, active_set_tries=0)
     g = MPCGroup(p, model, S_NOM)
     g.reset(pl.gap(), pl.current())
     s, a, i = pl.gap(), pl.accel(), pl.current()

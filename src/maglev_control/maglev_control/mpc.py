@@ -24,6 +24,15 @@ Design (Pannocchia et al., offset-free MPC tutorial; Maeder & Morari 2007):
    q, l, u change; warm-started from that block's shifted previous solution).  At 600 km/h on
    the elastic guideway ~2 of 16 blocks need a solve on a constrained step; one OSQP problem
    over all 16 converged at the pace of the slowest block (~6x the solve time).
+   Before OSQP, a block first tries active sets (``active_set_tries``; the first guess is the
+   block's active set of the previous step shifted by one sample, else the rows that V*
+   violates). A try solves the equality-constrained QP of that set by its Schur complement
+   (precomputed H^-1, A H^-1 A'), and is used only if it passes the KKT test: every row inside
+   its bounds and every multiplier of the right sign (stationarity and complementarity hold by
+   construction). For a convex QP with H > 0 that point is the unique optimum, so the move is the
+   one OSQP would converge to, to rounding (~1e-12 V instead of OSQP's polished ~1e-9 V). A try
+   that fails moves one row (``active_set.py``); after the last try the block goes to OSQP as
+   before.
 6. Solver failure of a block (status not solved / solved inaccurate, or non-finite solution):
    fallback is that half magnet's saturated LQR move u = clip(u0 + u_s - K e_0, -u_max, u_max).
    It needs no history, is always defined and is the MPC's own unconstrained first move, so it
@@ -46,6 +55,7 @@ import osqp
 import scipy.linalg
 import scipy.sparse as sp
 
+from .active_set import compile_now, solve_block
 from .model import IDX_CURRENT, IDX_GAP, NX, DiscreteModel, HalfMagnetLinearModel
 from .observer import IDX_DIST, NA, KalmanObserver, ObserverNoise
 from .params import MPCParams
@@ -166,9 +176,11 @@ class MPCGroup:
         self._build_constraints()
         self._setup_osqp()
         self._setup_fast_path()
-        self._last = None  # {block: (V, y)} of the previous step's successful block solves (warm start)
+        if params.qp_mode == "auto" and params.active_set_tries:
+            compile_now()
+        self._last = None  # {block: (V, y, up, lo)} of the previous step's solved blocks (warm start, active set)
         self.last_V = np.zeros((n, N))
-        self.stats = dict(steps=0, qp_solves=0, block_solves=0, refined=0, unconstrained_steps=0, failures=0,
+        self.stats = dict(steps=0, qp_solves=0, block_solves=0, active_set_solves=0, refined=0, unconstrained_steps=0, failures=0,
                           inaccurate=0, fallback_moves=0, solve_time_s=0.0, step_time_s=0.0,
                           max_iter=0, last_status="none")
 
@@ -199,6 +211,14 @@ class MPCGroup:
         self._polish_set = np.zeros(self.n, dtype=bool)
         # constraint rows of V that are not the identity (the first N rows are the voltage moves)
         self._Ac_rest = np.ascontiguousarray(self.Ac[:, self.N:, :])
+        # active-set tries (unscaled problem): V = V* - H^-1 A_W' y_W, A V = A V* - G[:, W] y_W
+        Hinv = np.linalg.inv(self.qp.H)
+        self._HA = np.ascontiguousarray(Hinv @ np.swapaxes(self.Ac, 1, 2))           # (n, N, nc)
+        G = self.Ac @ self._HA                                                       # (n, nc, nc)
+        self._G = np.ascontiguousarray(0.5 * (G + np.swapaxes(G, 1, 2)))
+        # row r of sample t takes its next-step guess from sample t + 1 (the last one repeats)
+        t = np.arange(self.nc) % self.N
+        self._shift = np.arange(self.nc) + (t < self.N - 1)
 
     def _setup_fast_path(self) -> None:
         """One stacked linear map from ``e0`` (n, NX) to everything a step needs.
@@ -305,7 +325,7 @@ class MPCGroup:
             V = V_star
             self.stats["unconstrained_steps"] += 1
         else:
-            V = self._solve_qp(e0, lo, hi, V_star, feasible)
+            V = self._solve_qp(e0, lo, hi, V_star, z, feasible)
         du = u_s + V[:, 0]
         u = np.minimum(np.maximum(m.u0 + du, self._neg_u_max), m.u_max)
         self.observer.predict(u - m.u0)
@@ -351,19 +371,34 @@ class MPCGroup:
         s.update_settings(eps_abs=p.osqp_eps_abs, eps_rel=p.osqp_eps_rel)
         return res2 if res2.info.status_val in _OK_STATUSES and res2.x is not None else res
 
-    def _solve_qp(self, e0, lo, hi, V_star, feasible) -> np.ndarray:
+    def _solve_qp(self, e0, lo, hi, V_star, z, feasible) -> np.ndarray:
         """Solve the blocks that need it; a failed block gets its (saturated) LQR sequence."""
-        grad = np.einsum("nki,ni->nk", self.qp.F, e0)
-        q = grad * self._scale[:, None]
         auto = self.params.qp_mode == "auto"
         todo = np.flatnonzero(~feasible) if auto else np.arange(self.n)
         V = V_star.copy()
         last = self._last if self._last is not None else {}
-        solved: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        solved: dict[int, tuple] = {}
         failed, worst_status, status_txt = 0, None, "solved"
         st = self.stats
         t0 = time.perf_counter()
+        q = None
         for j in todo.tolist():
+            prev = last.get(j)
+            if auto and self.params.active_set_tries:
+                if prev is not None:
+                    up, dn = prev[2][self._shift], prev[3][self._shift]
+                else:
+                    up, dn = z[j] > hi[j], z[j] < lo[j]
+                ok, Vj, yj = solve_block(self._G[j], self._HA[j], z[j], lo[j], hi[j], up, dn, V_star[j],
+                                         self.params.active_set_tries)
+                if ok:
+                    V[j] = Vj
+                    solved[j] = (Vj, yj * self._scale[j], yj > 0, yj < 0)
+                    st["active_set_solves"] += 1
+                    continue
+            if q is None:
+                q = np.einsum("nki,ni->nk", self.qp.F, e0) * self._scale[:, None]
+            st["block_solves"] += 1
             s = self._block_solver(j)
             s.update(q=q[j], l=lo[j], u=hi[j])
             # With V* feasible (qp_mode 'always') the optimum has no active set, so polishing
@@ -372,9 +407,8 @@ class MPCGroup:
             if polish != self._polish_set[j]:
                 s.update_settings(polishing=polish)
                 self._polish_set[j] = polish
-            prev = last.get(j)
             if prev is not None:  # shifted previous solution, last move repeated
-                Vp, yp = prev
+                Vp, yp = prev[0], prev[1]
                 s.warm_start(x=np.concatenate([Vp[1:], Vp[-1:]]), y=yp)
             else:
                 s.warm_start(x=V_star[j], y=np.zeros(self.nc))
@@ -389,7 +423,9 @@ class MPCGroup:
                     st["inaccurate"] += 1
                     status_txt = res.info.status
                 V[j] = x
-                solved[j] = (x.copy(), np.asarray(res.y).copy())
+                y = np.asarray(res.y).copy()
+                tol_y = 1e-9 * max(np.abs(y).max(), 1e-300)
+                solved[j] = (x.copy(), y, y > tol_y, y < -tol_y)
             else:
                 failed += 1
                 if worst_status is None:
@@ -397,7 +433,6 @@ class MPCGroup:
                 # V[j] stays V*: its first move is clipped to the voltage bounds by step()
         st["solve_time_s"] += time.perf_counter() - t0
         st["qp_solves"] += 1
-        st["block_solves"] += int(todo.size)
         st["last_status"] = worst_status if worst_status is not None else status_txt
         if failed:
             st["failures"] += 1

@@ -111,6 +111,7 @@ class MPCParams:
     osqp_max_iter: int = 4000
     osqp_polishing: bool = True
     osqp_rho: float = 0.1
+    active_set_tries: int = 50
     groups: Any = "per-section"
 
     def __post_init__(self) -> None:
@@ -141,6 +142,7 @@ class MPCParams:
         _check_int("osqp_max_iter", self.osqp_max_iter, 1, 10_000_000)
         _check_bool("osqp_polishing", self.osqp_polishing)
         _check_real("osqp_rho", self.osqp_rho, 0.0, 1e6)
+        _check_int("active_set_tries", self.active_set_tries, 0, 100)
         object.__setattr__(self, "groups", check_group_spec(self.groups))
 
     @classmethod

@@ -42,4 +42,5 @@ controller_node:
     osqp_max_iter: 4000         # [E] OSQP iteration limit; reaching it counts as a failure -> saturated-LQR fallback
     osqp_polishing: true        # [E] polish the active set: makes the solution accurate to ~1e-9 when it succeeds
     osqp_rho: 0.1               # [E] OSQP ADMM step (default); adaptive rho every 25 iterations (fixed for determinism)
+    active_set_tries: 50        # [E] qp_mode auto: active sets tried per block before OSQP (start: the previous step's, shifted); a try is used only if it passes the KKT test (provably the QP optimum); 0 = always OSQP
     groups: per-section         # [E] per-section (3 groups) | per-magnet | all | "<group size>"

@@ -1,0 +1,173 @@
+"""Certified active-set solve of one half magnet's QP block (compiled with numba).
+
+The block is the condensed QP of ``mpc.py`` (unscaled):
+
+    min_V  1/2 V' H V + g' V   s.t.  lo <= A V <= hi,     H > 0,  V* = -H^-1 g.
+
+For a guessed working set W (rows at their upper or lower bound) the equality-constrained optimum
+is V = V* - H^-1 A_W' y_W with the Schur complement system
+
+    (A_W H^-1 A_W') y_W = A_W V* - b_W,
+
+and every row's value is A V = A V* - G[:, W] y_W with G = A H^-1 A'.  If all rows lie inside
+their bounds and each multiplier has the sign of its bound (y >= 0 at an upper, <= 0 at a lower
+bound), the point satisfies the KKT conditions; for a strictly convex QP it is then the unique
+optimum.  A guess that fails is updated one row at a time: the row with the most wrong-signed
+multiplier leaves W; if there is none, the most violated row joins W at the bound it violates.
+(Moving all offending rows at once, block principal pivoting, cycled on a quarter of the blocks
+at 600 km/h; one row at a time certified all of them within 40 tries.)  Nothing is returned unless certified, so the
+caller's fallback (OSQP) sees every case this cannot settle.
+
+The Schur matrix is factorised by a Cholesky decomposition written out here, because a pivot that
+vanishes is how dependent rows in W are detected: such a row leaves W (at the optimum it is then
+either implied by the others or violated, which the next test sees).
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+#: relative tolerance of the primal feasibility test (per row, relative to 1 + |A V*|)
+PRIMAL_TOL = 1e-9
+#: relative tolerance of the multiplier sign test (relative to the largest |y| of the set)
+DUAL_TOL = 1e-9
+#: relative size of the smallest accepted Cholesky pivot (smaller: rows of W dependent)
+PIVOT_TOL = 1e-12
+
+
+@njit(cache=True)
+def _chol_solve(S, r):
+    """Solve S x = r for SPD ``S`` (m, m); returns (j, x): j = -1, or the first tiny pivot."""
+    m = S.shape[0]
+    L = np.zeros((m, m))
+    big = 0.0
+    for i in range(m):
+        big = max(big, S[i, i])
+    for j in range(m):
+        d = S[j, j]
+        for k in range(j):
+            d -= L[j, k] * L[j, k]
+        if d <= PIVOT_TOL * big:
+            return j, r
+        L[j, j] = np.sqrt(d)
+        for i in range(j + 1, m):
+            v = S[i, j]
+            for k in range(j):
+                v -= L[i, k] * L[j, k]
+            L[i, j] = v / L[j, j]
+    x = r.copy()
+    for i in range(m):
+        v = x[i]
+        for k in range(i):
+            v -= L[i, k] * x[k]
+        x[i] = v / L[i, i]
+    for i in range(m - 1, -1, -1):
+        v = x[i]
+        for k in range(i + 1, m):
+            v -= L[k, i] * x[k]
+        x[i] = v / L[i, i]
+    return -1, x
+
+
+@njit(cache=True)
+def solve_block(G, HA, z, lo, hi, up, dn, V_star, tries):
+    """Active-set solve of one block.
+
+    Parameters
+    ----------
+    G : (nc, nc) A H^-1 A'
+    HA : (N, nc) H^-1 A'
+    z : (nc,) A V* (the rows' values at the unconstrained optimum)
+    lo, hi : (nc,) bounds of the rows (may be +-inf)
+    up, dn : (nc,) bool, the first guess: rows at their upper / lower bound (modified in place)
+    V_star : (N,) unconstrained optimum
+    tries : number of working sets to try
+
+    Returns
+    -------
+    ok : bool, True if (V, y) is certified optimal
+    V : (N,) the optimum (V* if not ok)
+    y : (nc,) multipliers of the unscaled problem, OSQP's sign convention
+    """
+    nc = z.shape[0]
+    y = np.zeros(nc)
+    for _ in range(tries):
+        m = 0
+        for i in range(nc):
+            if up[i] or dn[i]:
+                m += 1
+        if m == 0:                       # restart from the rows that V* violates
+            for i in range(nc):
+                tol = PRIMAL_TOL * (1.0 + abs(z[i]))
+                up[i] = z[i] > hi[i] + tol
+                dn[i] = z[i] < lo[i] - tol
+                if up[i] or dn[i]:
+                    m += 1
+            if m == 0:
+                return False, V_star, y  # V* is feasible: not a case for this solver
+        W = np.empty(m, np.int64)
+        r = np.empty(m)
+        c = 0
+        for i in range(nc):
+            if up[i] or dn[i]:
+                W[c] = i
+                r[c] = z[i] - (hi[i] if up[i] else lo[i])
+                c += 1
+        S = np.empty((m, m))
+        for a in range(m):
+            for b in range(m):
+                S[a, b] = G[W[a], W[b]]
+        j_dep, yW = _chol_solve(S, r)
+        if j_dep >= 0:           # row W[j_dep] depends on rows before it: try without it
+            up[W[j_dep]] = False
+            dn[W[j_dep]] = False
+            continue
+        ymax = 0.0
+        for a in range(m):
+            ymax = max(ymax, abs(yW[a]))
+        # the most wrong-signed multiplier leaves the set; if there is none, the most violated row joins
+        worst, i_out = -DUAL_TOL * ymax, -1
+        for a in range(m):
+            s = yW[a] if up[W[a]] else -yW[a]
+            if s < worst:
+                worst, i_out = s, W[a]
+        if i_out >= 0:
+            up[i_out] = False
+            dn[i_out] = False
+            continue
+        inW = np.zeros(nc, np.bool_)
+        for a in range(m):
+            inW[W[a]] = True
+        worst, i_in, side_up = 0.0, -1, False
+        for i in range(nc):
+            if inW[i]:
+                continue
+            zi = z[i]
+            for a in range(m):
+                zi -= G[i, W[a]] * yW[a]
+            tol = PRIMAL_TOL * (1.0 + abs(z[i]))
+            if zi - hi[i] > tol and zi - hi[i] > worst:
+                worst, i_in, side_up = zi - hi[i], i, True
+            elif lo[i] - zi > tol and lo[i] - zi > worst:
+                worst, i_in, side_up = lo[i] - zi, i, False
+        if i_in >= 0:
+            if side_up:
+                up[i_in] = True
+            else:
+                dn[i_in] = True
+            continue
+        V = V_star.copy()
+        for a in range(m):
+            for k in range(V.shape[0]):
+                V[k] -= HA[k, W[a]] * yW[a]
+            y[W[a]] = yW[a]
+        return True, V, y
+    return False, V_star, y
+
+
+def compile_now() -> None:
+    """Load (or compile) the kernels now, so the first controller sample does not pay for it."""
+    G = np.eye(2)
+    z = np.array([2.0, 0.0])
+    lo, hi = np.full(2, -1.0), np.full(2, 1.0)
+    solve_block(G, np.eye(2), z, lo, hi, z > hi, z < lo, z.copy(), 2)
