@@ -19,7 +19,7 @@ setup(
         ("share/" + package_name + "/config/vehicles", glob(package_name + "/config/vehicles/*.yaml")),
     ],
     python_requires=">=3.10",
-    install_requires=["maglev_sim>=0.1,<0.2", 'numpy>=1.26,<3', 'scipy>=1.11,<2', 'PyYAML>=6.0,<7'],
+    install_requires=["maglev_sim>=0.1,<0.2", 'numpy>=1.26,<3', 'scipy>=1.11,<2', 'numba>=0.61,<0.69', 'PyYAML>=6.0,<7'],
     zip_safe=True,
     entry_points={
         "console_scripts": [

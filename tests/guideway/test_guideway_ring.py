@@ -145,3 +145,26 @@ def test_far_jump_recycles_whole_ring(beam):
     assert len(pairs) == 5 and gw.beam_range == (100, 104)
     assert not np.any(gw.q)
     assert gw.update_boundaries(50.0) == []  # never moves backwards
+
+
+def test_compiled_rail_interpolation_equals_numpy(beam):
+    """GuidewayState.rail_at (numba loop) = rail_at_numpy, at nodes, inside elements, off the ring."""
+    from maglev_guideway.state import GuidewayState
+
+    L = beam.L
+    gw = Guideway(beam, 4, first_beam=2)
+    x = np.array([2.3 * L, 3.7 * L, 4.1 * L])
+    for _ in range(80):
+        gw.step(1e-3, x, x, [1e5, 2e5, 1.5e5])
+    st = GuidewayState(beam_ids=np.array(gw.beam_ids), span_m=L, n_elements=beam.n_elements,
+                       nodal=gw.nodal_state())
+    rng = np.random.default_rng(2)
+    xs = np.concatenate([rng.uniform(1.0 * L, 7.5 * L, 400),                    # incl. beams at rest
+                         (2 + np.arange(4 * beam.n_elements + 1) / beam.n_elements) * L])  # every node
+    got, ref = st.rail_at(xs), st.rail_at_numpy(xs)
+    for a, b in zip(got, ref):
+        assert a.shape == xs.shape
+        assert np.abs(a - b).max() <= 1e-15 * np.abs(b).max()
+    assert np.abs(ref[0]).max() > 1e-4 and np.count_nonzero(ref[0] == 0.0) > 0
+    m2 = st.rail_at(xs[:400].reshape(2, -1))[0]
+    assert m2.shape == (2, 200) and np.array_equal(m2.ravel(), got[0][:400])

@@ -3,13 +3,16 @@
 The vehicle side interpolates the rail deflection at its force application
 points (FAPs) and gap measurement units (GMUs) from these nodal values with the
 cubic Hermite polynomials of eq. (2)-(3).  Both the single-process and the
-distributed run use exactly this path, so they give bit-identical numbers.
+distributed run use exactly this path, so they give bit-identical numbers.  The path is a
+compiled loop (:func:`_rail_kernel`, numba); :meth:`GuidewayState.rail_at_numpy` is the same
+formula in numpy, kept as the reference the tests compare against.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 
 def hermite_weights(xi: np.ndarray, le: float) -> tuple[np.ndarray, np.ndarray]:
@@ -61,8 +64,18 @@ class GuidewayState:
         """Rail deflection w, slope ∂w/∂x and rate ∂w/∂t at global positions x (eq. 3).
 
         Positions on beams that are not in the ring are on beams at rest (ahead of the
-        vehicle, or recycled behind it): zero.
+        vehicle, or recycled behind it): zero.  Each returned array has the shape of ``x``.
         """
+        x = np.asarray(x, dtype=float)
+        if self.rigid:
+            z = np.zeros_like(x)
+            return z, z.copy(), z.copy()
+        w, wx, wt = _rail_kernel(np.ascontiguousarray(x.ravel()), np.ascontiguousarray(self.beam_ids, np.int64),
+                                 float(self.span_m), int(self.n_elements), np.ascontiguousarray(self.nodal, float))
+        return w.reshape(x.shape), wx.reshape(x.shape), wt.reshape(x.shape)
+
+    def rail_at_numpy(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`rail_at` in numpy (the reference of the compiled kernel)."""
         x = np.asarray(x, dtype=float)
         if self.rigid:
             z = np.zeros_like(x)
@@ -90,3 +103,41 @@ class GuidewayState:
         wt = np.einsum("mk,mk->m", g, vec_vel)
         mask = present.astype(float)
         return w * mask, wx * mask, wt * mask
+
+
+@njit(cache=True)
+def _rail_kernel(x, beam_ids, L, n_el, nodal):
+    """w, ∂w/∂x, ∂w/∂t at positions ``x`` (m,) from the ring's nodal values (eq. 2-3)."""
+    m = x.shape[0]
+    w = np.zeros(m)
+    wx = np.zeros(m)
+    wt = np.zeros(m)
+    le = L / n_el
+    for a in range(m):
+        b = np.floor(x[a] / L)
+        slot = -1
+        for k in range(beam_ids.shape[0]):
+            if beam_ids[k] == b:
+                slot = k
+                break
+        if slot < 0:
+            continue                       # a beam at rest
+        xl = x[a] - b * L
+        e = min(int(np.floor(xl / le)), n_el - 1)
+        xi = xl / le - e
+        xi2 = xi * xi
+        xi3 = xi2 * xi
+        g0 = 1 - 3 * xi2 + 2 * xi3
+        g1 = -le * (xi - 2 * xi2 + xi3)
+        g2 = 3 * xi2 - 2 * xi3
+        g3 = -le * (-xi2 + xi3)
+        d0 = (-6 * xi + 6 * xi2) / le
+        d1 = -(1 - 4 * xi + 3 * xi2)
+        d2 = (6 * xi - 6 * xi2) / le
+        d3 = -(-2 * xi + 3 * xi2)
+        ni = nodal[slot, e]
+        nj = nodal[slot, e + 1]
+        w[a] = g0 * ni[0] + g1 * ni[1] + g2 * nj[0] + g3 * nj[1]
+        wx[a] = d0 * ni[0] + d1 * ni[1] + d2 * nj[0] + d3 * nj[1]
+        wt[a] = g0 * ni[2] + g1 * ni[3] + g2 * nj[2] + g3 * nj[3]
+    return w, wx, wt

@@ -61,11 +61,13 @@ class VehicleSubsystem:
     current_max_a : chopper current limit [A]; None: no limit.  The two-quadrant chopper cannot
         drive the current below 0 or above the limit: there it applies at most the voltage that
         holds the current (R·i), whatever the controller asks.
+    compiled : use the compiled right-hand side and RK4 (``kernels.py``, default); False: the
+        numpy reference path (same equations; results agree to round-off, tested)
     """
 
     def __init__(self, mech, magnets, speed_m_s: float, h_s: float, substeps: int = 1,
                  x_front0_m: float = 0.0, initial_gap_offset_m: float = 0.0, section_loads=(),
-                 current_max_a: float | None = None) -> None:
+                 current_max_a: float | None = None, compiled: bool = True) -> None:
         self.mech, self.mag = mech, magnets
         self.i_max = None if current_max_a is None else float(current_max_a)
         self.v = float(speed_m_s)
@@ -86,6 +88,16 @@ class VehicleSubsystem:
         self._CfT = np.ascontiguousarray(mech.C_fap.T)
         self._loads = self._section_load_vectors(section_loads)
         self._rail_k = None  # (w_fap, wdot_fap) at t_k, from the last output()
+        self.compiled = bool(compiled)
+        if self.compiled:
+            from . import kernels
+            self._kn = kernels
+            self._kd = kernels.MagnetKernelData.from_model(magnets)
+            self._mech_arrays = kernels.MechanicsKernelData.from_mechanics(mech).args()
+            self._no_ext = np.empty((0, 0))
+            # load (or compile) the kernels now rather than in the first step
+            self._compiled_rhs(0.0, self.q, self.qd, self.phi, self.u_prev, np.zeros(mech.n_hm),
+                               np.zeros(mech.n_hm), self.u_prev)
 
     # ------------------------------------------------------------------ helpers
     def _section_load_vectors(self, section_loads):
@@ -123,9 +135,33 @@ class VehicleSubsystem:
         qdd, phid, F, s, sd, _ = self._rhs(t, q, qd, phi, u, w_fap, wdot_fap)
         return qd, qdd, phid, F, s, sd
 
+    def _i_max_arg(self) -> float:
+        return -1.0 if self.i_max is None else self.i_max
+
+    def _acc_ext(self, t: float) -> np.ndarray:
+        fe = self._f_ext(t) if self._loads else None
+        return np.empty(0) if fe is None else self.mech.solve_mass(fe)
+
+    def _acc_ext_full(self, t: float) -> np.ndarray:
+        fe = self._f_ext(t)
+        return np.zeros(self.mech.n_dof) if fe is None else self.mech.solve_mass(fe)
+
+    def _compiled_rhs(self, t, q, qd, phi, u, w_fap, wdot_fap, u_current=None):
+        """:meth:`_rhs` through ``kernels.rhs``."""
+        n_hm, n = self.mech.n_hm, self.mech.n_dof
+        qdd, phid, F, s, sd = np.empty(n), np.empty(n_hm), np.empty(n_hm), np.empty(n_hm), np.empty(n_hm)
+        cur = np.empty(n_hm) if u_current is not None else np.empty(0)
+        kd = self._kd
+        self._kn.rhs(np.concatenate((q, qd)), phi, np.asarray(u, float), w_fap, wdot_fap, self.s_des, *self._mech_arrays,
+                     self._acc_ext(t), self._i_max_arg(), kd.per_magnet, kd.scalars, kd.saturation, kd.eddy,
+                     np.empty(0) if u_current is None else np.asarray(u_current, float), qdd, phid, F, s, sd, cur)
+        return qdd, phid, F, s, sd, (cur if u_current is not None else None)
+
     def _rhs(self, t, q, qd, phi, u, w_fap, wdot_fap, u_current=None):
         """(q̈, Φ̇, F, s, ṡ, i): one fused magnet evaluation (:meth:`MagnetModel.evaluate`);
         ``i`` is the coil current for ``u_current`` (None: not computed)."""
+        if self.compiled:
+            return self._compiled_rhs(t, q, qd, phi, u, w_fap, wdot_fap, u_current)
         mech = self.mech
         s = self.s_des + mech.C_fap @ q - w_fap
         sd = mech.C_fap @ qd - wdot_fap
@@ -182,8 +218,17 @@ class VehicleSubsystem:
         dt = self.h / self.substeps
         n = self.mech.n_dof
         y = np.concatenate((self.q, self.qd, self.phi))
+        if self.compiled:
+            acc = self._no_ext
+            if self._loads:
+                acc = np.array([self._acc_ext_full(t0 + (j + c) * dt)
+                                for j in range(self.substeps) for c in (0.0, 0.5, 1.0)])
+            kd = self._kd
+            y = self._kn.rk4(y, u, np.asarray(w0, float), np.asarray(wdot, float), dt, self.substeps, self.s_des,
+                             *self._mech_arrays, acc, self._i_max_arg(), kd.per_magnet, kd.scalars,
+                             kd.saturation, kd.eddy)
         f = self._rhs_stacked
-        for j in range(self.substeps):
+        for j in range(0 if self.compiled else self.substeps):
             ta = t0 + j * dt
             # rail extrapolated linearly from t_k: the coupling's only approximation here
             wa = w0 + wdot * (ta - t0)
