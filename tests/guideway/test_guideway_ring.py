@@ -168,3 +168,33 @@ def test_compiled_rail_interpolation_equals_numpy(beam):
     assert np.abs(ref[0]).max() > 1e-4 and np.count_nonzero(ref[0] == 0.0) > 0
     m2 = st.rail_at(xs[:400].reshape(2, -1))[0]
     assert m2.shape == (2, 200) and np.array_equal(m2.ravel(), got[0][:400])
+
+
+def test_compiled_step_equals_numpy_modal_loads(beam):
+    """Guideway.step (numba loop) = the exact FOH update with the numpy modal loads."""
+    L = beam.L
+    gw = Guideway(beam, 5, first_beam=0)
+    ref = Guideway(beam, 5, first_beam=0)
+    rng = np.random.default_rng(4)
+    h = 1e-3
+    x = np.sort(rng.uniform(0.2 * L, 3.9 * L, 48))
+    x[0] = 1.0 * L                                           # exactly on a pillar
+    F = rng.uniform(2e4, 5e4, 48)
+    for k in range(120):
+        x1 = x + 0.17                                        # 170 m/s; forces cross pillars
+        gw.step(h, x, x1, F)
+        f0, f1 = ref.modal_step_loads_numpy(x, x1, F)
+        Ad, B0, B1 = ref.discretisation(h)
+        q, qd = ref.q.copy(), ref.qd.copy()
+        ref.q[...] = Ad[:, 0, 0] * q + Ad[:, 0, 1] * qd + B0[:, 0] * f0 + B1[:, 0] * f1
+        ref.qd[...] = Ad[:, 1, 0] * q + Ad[:, 1, 1] * qd + B0[:, 1] * f0 + B1[:, 1] * f1
+        x = x1
+    assert np.abs(gw.q - ref.q).max() <= 1e-13 * np.abs(ref.q).max()
+    assert np.abs(gw.qd - ref.qd).max() <= 1e-13 * np.abs(ref.qd).max()
+    assert np.abs(ref.q).max() > 0
+    with pytest.raises(ValueError, match="x0/x1"):
+        gw.step(h, [np.nan], [0.5], [1.0])
+    q_before = gw.q.copy()
+    with pytest.raises(ValueError, match="ahead of the ring"):
+        gw.step(h, [0.5 * L, 9.5 * L], [0.6 * L, 9.6 * L], [1.0, 1.0])
+    assert np.array_equal(gw.q, q_before)                    # a rejected step changes nothing

@@ -12,7 +12,9 @@ depends on the distance travelled.
 Each beam's modal coordinates obey q'' + 2 zeta omega q' + omega^2 q = Phi^T p(t).
 ``step`` integrates them exactly for a modal load that varies linearly over the
 step (first-order hold between the force positions at step start and end),
-with discretisation matrices cached per step size.
+with discretisation matrices cached per step size.  The modal loads and the update are one
+compiled loop (:func:`_step_kernel`); :meth:`Guideway.modal_step_loads_numpy` is the numpy
+formulation the tests compare it with.
 """
 from __future__ import annotations
 
@@ -20,6 +22,7 @@ import math
 from collections import OrderedDict
 
 import numpy as np
+from numba import njit
 from scipy.linalg import expm
 
 from .beam import Beam
@@ -315,19 +318,25 @@ class Guideway:
         if not np.all(np.isfinite(F)):
             raise ValueError("F: forces must be finite")
         Ad, B0, B1 = self.discretisation(h)
-        # both ends of the step in one pass: rows 0..n-1 start loads, n..2n-1 end loads
+        x01 = np.concatenate([x0, x1])
+        bad = _step_kernel(x01, F, self._b_lo, self._slot_by_offset, self.L, self.beam.le, self.beam.n_elements,
+                           self.beam._mode_poly, Ad, B0, B1, self.q, self.qd)
+        if bad >= 0:   # nothing was changed: raise the error _locate words for this position
+            self._locate(x01, "x0/x1", allow_ahead=False)
+            raise ValueError(f"x0/x1: position {x01[bad]!r} m is not on a beam of the ring")
+
+    def modal_step_loads_numpy(self, x0: np.ndarray, x1: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Modal loads (n_beams, n_modes) [N] at step start and end, numpy reference of :meth:`step`."""
+        x0 = np.atleast_1d(np.asarray(x0, dtype=float))
+        x1 = np.atleast_1d(np.asarray(x1, dtype=float))
+        F = np.broadcast_to(np.asarray(F, dtype=float), x0.shape)
         m = x0.size
         slot, xl, _ = self._locate(np.concatenate([x0, x1]), "x0/x1", allow_ahead=False)
         psi, _ = self.beam._shapes_fast(*self.beam.local_coords_unchecked(xl), slope=False)
         row = slot + self.n_beams * (np.arange(2 * m) >= m)
         onehot = (row[None, :] == self._rows2[:, None]).astype(float)
         f01 = onehot @ (psi * np.concatenate([F, F])[:, None])
-        f0, f1 = f01[: self.n_beams], f01[self.n_beams :]
-        q, qd = self.q, self.qd
-        q_new = Ad[:, 0, 0] * q + Ad[:, 0, 1] * qd + B0[:, 0] * f0 + B1[:, 0] * f1
-        qd_new = Ad[:, 1, 0] * q + Ad[:, 1, 1] * qd + B0[:, 1] * f0 + B1[:, 1] * f1
-        self.q[...] = q_new
-        self.qd[...] = qd_new
+        return f01[: self.n_beams], f01[self.n_beams :]
 
     def update_boundaries(self, x_rear: float) -> list[tuple[int, int]]:
         """Recycle beams the rearmost force has left, eq. (6)-(7) / Fig. 4.
@@ -358,3 +367,45 @@ class Guideway:
         self._b_lo = target
         self._slot_by_offset[self.beam_ids - target] = self._slots
         return [(int(a), int(b)) for a, b in zip(old_ids, new_ids)]
+
+
+@njit(cache=True)
+def _step_kernel(x01, F, b_lo, slot_by_offset, L, le, n_el, mode_poly, Ad, B0, B1, q, qd):
+    """One exact FOH step of every ring beam under point forces (see :meth:`Guideway.step`).
+
+    x01 : (2 m,) force positions at step start then end [m]; F : (m,) forces [N].
+    Returns -1 after updating ``q``, ``qd`` in place, or the index of the first position that is
+    not finite or not on a ring beam (then nothing is changed).
+    """
+    n_beams, n_modes = q.shape
+    m = F.shape[0]
+    f = np.zeros((2, n_beams, n_modes))
+    for a in range(2 * m):
+        x = x01[a]
+        if not np.isfinite(x):
+            return a
+        b = np.floor(x / L)
+        if x >= (b + 1) * L:      # x / L rounded across a pillar: the products decide, as beam_index
+            b += 1
+        elif x < b * L:
+            b -= 1
+        off = int(b) - b_lo
+        if off < 0 or off >= n_beams:
+            return a
+        slot = slot_by_offset[off]
+        xl = min(max(x - b * L, 0.0), L)
+        sx = xl * (1.0 / le)
+        e = min(int(sx), n_el - 1)
+        xi = sx - e
+        end = 1 if a >= m else 0
+        Fa = F[a - m * end]
+        for k in range(n_modes):
+            c0, c1, c2, c3 = mode_poly[e, 0, k], mode_poly[e, 1, k], mode_poly[e, 2, k], mode_poly[e, 3, k]
+            f[end, slot, k] += (c0 + xi * (c1 + xi * (c2 + xi * c3))) * Fa
+    for s in range(n_beams):
+        for k in range(n_modes):
+            f0, f1 = f[0, s, k], f[1, s, k]
+            qk, qdk = q[s, k], qd[s, k]
+            q[s, k] = Ad[k, 0, 0] * qk + Ad[k, 0, 1] * qdk + B0[k, 0] * f0 + B1[k, 0] * f1
+            qd[s, k] = Ad[k, 1, 0] * qk + Ad[k, 1, 1] * qdk + B0[k, 1] * f0 + B1[k, 1] * f1
+    return -1
