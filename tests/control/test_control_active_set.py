@@ -116,3 +116,26 @@ def test_mpc_with_active_sets_equals_osqp_only():
 def test_active_set_tries_is_range_checked():
     with pytest.raises(ValueError, match="active_set_tries"):
         MPCParams.from_yaml(active_set_tries=-1)
+
+
+def test_compiled_step_equals_numpy_step():
+    """MPCGroup(compiled=True) = the numpy path over a closed-loop run with saturation."""
+    out = {}
+    for compiled in (True, False):
+        p = MPCParams.from_yaml()
+        g = MPCGroup(p, linear_model(n=4), S_NOM, compiled=compiled)
+        pl = PointMassMagnets(n=4)
+        pl.set_rest(S_NOM + np.array([2e-3, -1.5e-3, 1e-3, 0.2e-3]))
+        g.reset(pl.gap(), pl.current())
+        us = []
+        for _ in range(200):
+            u = g.step(pl.gap(), pl.accel(), pl.current())
+            us.append(u)
+            pl.advance(u, p.Ts_s)
+        out[compiled] = (np.array(us), g.observer.x_filt.copy(), dict(g.stats))
+    du = np.abs(out[True][0] - out[False][0]).max()
+    dx = np.abs(out[True][1] - out[False][1]).max()
+    print(f"\nmax |u_compiled - u_numpy| = {du:.1e} V, final estimate difference {dx:.1e}")
+    assert np.isclose(np.abs(out[False][0]).max(), U_MAX)          # bounds were active
+    assert du < 1e-9 and dx < 1e-12
+    assert out[True][2]["active_set_solves"] == out[False][2]["active_set_solves"] > 0

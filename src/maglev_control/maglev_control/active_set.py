@@ -171,3 +171,80 @@ def compile_now() -> None:
     z = np.array([2.0, 0.0])
     lo, hi = np.full(2, -1.0), np.full(2, 1.0)
     solve_block(G, np.eye(2), z, lo, hi, z > hi, z < lo, z.copy(), 2)
+
+
+@njit(cache=True)
+def step_pre(s_meas, a_meas, i_meas, use_acc, s0, i0, x_pred, C, L, T_0, T_d, W, c_lo, c_hi, u0, base, xs_idx,
+             N, x_filt, e0, u_s, lo, hi, z, feasible):
+    """Observer correction, target, LQR sequence and constraint bounds of a group (``MPCGroup.step``).
+
+    Writes x_filt (n, 4), e0 (n, 3), u_s (n,), lo/hi (n, nc), z = A V* (n, nc) and feasible (n,)
+    (lo <= z <= hi in every row: V* is the block's optimum); returns the
+    stacked fast-path product r = W e0 (n, N + 2 (nc - N)), whose first N columns are V*.
+    Same formulas as the numpy path of ``mpc.py`` (observer.py eq.: x+ = x- + L (y - C x-)).
+    """
+    n = s_meas.shape[0]
+    ny = C.shape[1]
+    nc = c_lo.shape[1]
+    nr = nc - N
+    y = np.empty(ny)
+    r = np.empty((n, W.shape[1]))
+    for j in range(n):
+        y[0] = s_meas[j] - s0[j]
+        y[1] = i_meas[j] - i0[j]
+        if use_acc:
+            y[2] = a_meas[j]
+        for a in range(ny):
+            v = y[a]
+            for b in range(4):
+                v -= C[j, a, b] * x_pred[j, b]
+            y[a] = v                                   # innovation
+        for b in range(4):
+            v = x_pred[j, b]
+            for a in range(ny):
+                v += L[j, b, a] * y[a]
+            x_filt[j, b] = v
+        d = x_filt[j, 3]
+        for b in range(3):
+            e0[j, b] = x_filt[j, b] - (T_0[j, b] + T_d[j, b] * d)
+        u_s[j] = T_0[j, 3] + T_d[j, 3] * d
+        for a in range(W.shape[1]):
+            v = 0.0
+            for b in range(3):
+                v += W[j, a, b] * e0[j, b]
+            r[j, a] = v
+        off = u0[j] + u_s[j]
+        for t in range(N):
+            lo[j, t] = c_lo[j, t] - off
+            hi[j, t] = c_hi[j, t] - off
+            z[j, t] = r[j, t]
+        for g in range(xs_idx.shape[0]):
+            xs = T_0[j, xs_idx[g]] + T_d[j, xs_idx[g]] * d
+            for t in range(N):
+                c = N * (g + 1) + t
+                off = base[g, j] + xs + r[j, N + N * g + t]
+                lo[j, c] = c_lo[j, c] - off
+                hi[j, c] = c_hi[j, c] - off
+                z[j, c] = r[j, N + nr + N * g + t]
+        ok = True
+        for c in range(nc):
+            if not (z[j, c] >= lo[j, c] and z[j, c] <= hi[j, c]):
+                ok = False
+                break
+        feasible[j] = ok
+    return r
+
+
+@njit(cache=True)
+def step_post(V0, u_s, u0, u_max, Aa, Ba, x_filt, x_pred, u):
+    """Applied voltage u = clip(u0 + u_s + V_0) and the observer's time update x- = Aa x + Ba du."""
+    n = u0.shape[0]
+    for j in range(n):
+        uj = min(max(u0[j] + (u_s[j] + V0[j]), -u_max[j]), u_max[j])
+        u[j] = uj
+        du = uj - u0[j]
+        for a in range(4):
+            v = 0.0
+            for b in range(4):
+                v += Aa[j, a, b] * x_filt[j, b]
+            x_pred[j, a] = v + Ba[j, a] * du

@@ -55,7 +55,7 @@ import osqp
 import scipy.linalg
 import scipy.sparse as sp
 
-from .active_set import compile_now, solve_block
+from .active_set import compile_now, solve_block, step_post, step_pre
 from .model import IDX_CURRENT, IDX_GAP, NX, DiscreteModel, HalfMagnetLinearModel
 from .observer import IDX_DIST, NA, KalmanObserver, ObserverNoise
 from .params import MPCParams
@@ -148,13 +148,17 @@ class MPCGroup:
     params : controller parameters
     model : linear models of the group's half magnets (arrays of shape (n,))
     s_des_m : desired gap [m], scalar or (n,)
+    compiled : run the per-sample arithmetic (observer, target, bounds, observer update) as one
+        compiled loop (``active_set.step_pre/step_post``, default); False: the numpy reference
     integral : (n,) bool, optional: False = this half magnet has no integral action of its own
         (its disturbance estimate is frozen).  Used for the middle half magnet of a bow magnet:
         three integrating gap loops on a rigid 2-DOF body would fight over the force split.
     """
 
-    def __init__(self, params: MPCParams, model: HalfMagnetLinearModel, s_des_m, integral=None) -> None:
+    def __init__(self, params: MPCParams, model: HalfMagnetLinearModel, s_des_m, integral=None,
+                 compiled: bool = True) -> None:
         self.params = params
+        self.compiled = bool(compiled)
         self.model = model
         self.n = model.n
         n, N = self.n, params.horizon
@@ -176,8 +180,18 @@ class MPCGroup:
         self._build_constraints()
         self._setup_osqp()
         self._setup_fast_path()
-        if params.qp_mode == "auto" and params.active_set_tries:
+        if self.compiled or (params.qp_mode == "auto" and params.active_set_tries):
             compile_now()
+        self._base_rows = np.ascontiguousarray(np.array([np.broadcast_to(b, (self.n,)) for b in self._base_abs], float))
+        self._xs_idx = np.array(self._xs_rest_idx, dtype=np.int64)
+        if self.compiled:   # load the per-sample kernels now (outputs into scratch arrays, no state change)
+            m, n, ob = self.model, self.n, self.observer
+            scratch = (np.empty((n, NA)), np.empty((n, NX)), np.empty(n), np.empty((n, self.nc)),
+                       np.empty((n, self.nc)), np.empty((n, self.nc)), np.empty(n, dtype=np.bool_))
+            step_pre(m.s0.copy(), m.s0.copy(), m.i0.copy(), ob.use_acceleration, m.s0, m.i0, ob.x_pred, ob.C, ob.L,
+                     self._T_0, self._T_d, self._W_step, self.c_lo, self.c_hi, m.u0, self._base_rows, self._xs_idx,
+                     self.N, *scratch)
+            step_post(np.zeros(n), np.zeros(n), m.u0, m.u_max, ob.Aa, ob.Ba, ob.x_pred, np.empty((n, NA)), np.empty(n))
         self._last = None  # {block: (V, y, up, lo)} of the previous step's solved blocks (warm start, active set)
         self.last_V = np.zeros((n, N))
         self.stats = dict(steps=0, qp_solves=0, block_solves=0, active_set_solves=0, refined=0, unconstrained_steps=0, failures=0,
@@ -306,6 +320,8 @@ class MPCGroup:
         (n,) absolute coil voltages [V] to apply over the next Ts (ZOH), within [-u_max, u_max].
         """
         t0 = time.perf_counter()
+        if self.compiled:
+            return self._step_compiled(s_meas, a_meas, i_meas, t0)
         m, n = self.model, self.n
         y = np.empty((n, 3 if self.observer.use_acceleration else 2))
         y[:, 0] = np.asarray(s_meas, float) - m.s0
@@ -335,6 +351,34 @@ class MPCGroup:
         return u
 
     # ---------------------------------------------------------------- internals
+    def _step_compiled(self, s_meas, a_meas, i_meas, t0) -> np.ndarray:
+        """:meth:`step` with the arithmetic in ``step_pre``/``step_post`` (same formulas)."""
+        m, n, N, ob = self.model, self.n, self.N, self.observer
+        x_filt, e0, u_s = np.empty((n, NA)), np.empty((n, NX)), np.empty(n)
+        lo, hi, z = np.empty((n, self.nc)), np.empty((n, self.nc)), np.empty((n, self.nc))
+        feasible = np.empty(n, dtype=np.bool_)
+        s_meas = np.array(s_meas, float)
+        i_meas = np.array(i_meas, float)
+        a_meas = np.array(a_meas, float) if ob.use_acceleration else s_meas
+        r = step_pre(s_meas, a_meas, i_meas, ob.use_acceleration, m.s0, m.i0, ob.x_pred, ob.C, ob.L, self._T_0,
+                     self._T_d, self._W_step, self.c_lo, self.c_hi, m.u0, self._base_rows, self._xs_idx, N,
+                     x_filt, e0, u_s, lo, hi, z, feasible)
+        ob.x_filt = x_filt
+        V_star = r[:, :N]
+        if self.params.qp_mode == "auto" and feasible.all():
+            V = V_star
+            self.stats["unconstrained_steps"] += 1
+        else:
+            V = self._solve_qp(e0, lo, hi, np.ascontiguousarray(V_star), z, feasible)
+        u = np.empty(n)
+        x_pred = np.empty((n, NA))
+        step_post(np.ascontiguousarray(V[:, 0]), u_s, m.u0, m.u_max, ob.Aa, ob.Ba, x_filt, x_pred, u)
+        ob.x_pred = x_pred
+        self.last_V = V
+        self.stats["steps"] += 1
+        self.stats["step_time_s"] += time.perf_counter() - t0
+        return u
+
     def _bounds_from(self, x_s, u_s, free_rest):
         """Bounds (n, nc) on Ac V from the target and the free response of the rest rows."""
         N = self.N

@@ -130,6 +130,7 @@ class Guideway:
         self._psi_mid = beam.modal_shapes(np.array([0.5 * beam.L]))[0][0]
         self._slots = np.arange(self.n_beams, dtype=np.intp)
         self._rows2 = np.arange(2 * self.n_beams, dtype=np.intp)
+        compile_kernels()
         self._disc: OrderedDict[float, tuple[np.ndarray, ...]] = OrderedDict()
 
     @classmethod
@@ -312,7 +313,8 @@ class Guideway:
             raise ValueError(f"h: {h!r} out of range; allowed (0, inf) s")
         x0 = np.atleast_1d(np.asarray(x0, dtype=float))
         x1 = np.atleast_1d(np.asarray(x1, dtype=float))
-        F = np.broadcast_to(np.asarray(F, dtype=float), x0.shape)
+        # a writeable contiguous copy: the compiled kernel has one signature for every caller
+        F = np.array(np.broadcast_to(np.asarray(F, dtype=float), x0.shape))
         if x1.shape != x0.shape:
             raise ValueError(f"x1: shape {x1.shape} differs from x0 shape {x0.shape}")
         if not np.all(np.isfinite(F)):
@@ -409,3 +411,14 @@ def _step_kernel(x01, F, b_lo, slot_by_offset, L, le, n_el, mode_poly, Ad, B0, B
             q[s, k] = Ad[k, 0, 0] * qk + Ad[k, 0, 1] * qdk + B0[k, 0] * f0 + B1[k, 0] * f1
             qd[s, k] = Ad[k, 1, 0] * qk + Ad[k, 1, 1] * qdk + B0[k, 1] * f0 + B1[k, 1] * f1
     return -1
+
+
+def compile_kernels() -> None:
+    """Load (or compile) the guideway's kernels now rather than in the first step."""
+    from .state import _rail_kernel
+
+    poly = np.zeros((1, 4, 1))
+    Ad, B = np.zeros((1, 2, 2)), np.zeros((1, 2))
+    _step_kernel(np.zeros(0), np.zeros(0), 0, np.zeros(1, np.intp), 1.0, 1.0, 1, poly, Ad, B, B, np.zeros((1, 1)),
+                 np.zeros((1, 1)))
+    _rail_kernel(np.zeros(1), np.zeros(1, np.int64), 1.0, 1, np.zeros((1, 2, 4)))

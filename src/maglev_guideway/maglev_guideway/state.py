@@ -70,8 +70,9 @@ class GuidewayState:
         if self.rigid:
             z = np.zeros_like(x)
             return z, z.copy(), z.copy()
-        w, wx, wt = _rail_kernel(np.ascontiguousarray(x.ravel()), np.ascontiguousarray(self.beam_ids, np.int64),
-                                 float(self.span_m), int(self.n_elements), np.ascontiguousarray(self.nodal, float))
+        # writeable contiguous inputs (decoded messages are read-only views): one kernel signature
+        w, wx, wt = _rail_kernel(np.array(x.ravel()), np.require(self.beam_ids, np.int64, ["C", "W"]),
+                                 float(self.span_m), int(self.n_elements), np.require(self.nodal, float, ["C", "W"]))
         return w.reshape(x.shape), wx.reshape(x.shape), wt.reshape(x.shape)
 
     def rail_at_numpy(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

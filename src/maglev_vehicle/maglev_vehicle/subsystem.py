@@ -98,6 +98,10 @@ class VehicleSubsystem:
             # load (or compile) the kernels now rather than in the first step
             self._compiled_rhs(0.0, self.q, self.qd, self.phi, self.u_prev, np.zeros(mech.n_hm),
                                np.zeros(mech.n_hm), self.u_prev)
+            kd = self._kd
+            kernels.rk4(np.concatenate((self.q, self.qd, self.phi)), self.u_prev.copy(), np.zeros(mech.n_hm),
+                        np.zeros(mech.n_hm), 0.0, 1, self.s_des, *self._mech_arrays, self._no_ext,
+                        self._i_max_arg(), kd.per_magnet, kd.scalars, kd.saturation, kd.eddy)
 
     # ------------------------------------------------------------------ helpers
     def _section_load_vectors(self, section_loads):
@@ -152,9 +156,10 @@ class VehicleSubsystem:
         qdd, phid, F, s, sd = np.empty(n), np.empty(n_hm), np.empty(n_hm), np.empty(n_hm), np.empty(n_hm)
         cur = np.empty(n_hm) if u_current is not None else np.empty(0)
         kd = self._kd
-        self._kn.rhs(np.concatenate((q, qd)), phi, np.asarray(u, float), w_fap, wdot_fap, self.s_des, *self._mech_arrays,
+        self._kn.rhs(np.concatenate((q, qd)), np.array(phi, float), np.array(u, float), np.array(w_fap, float),
+                     np.array(wdot_fap, float), self.s_des, *self._mech_arrays,
                      self._acc_ext(t), self._i_max_arg(), kd.per_magnet, kd.scalars, kd.saturation, kd.eddy,
-                     np.empty(0) if u_current is None else np.asarray(u_current, float), qdd, phid, F, s, sd, cur)
+                     np.empty(0) if u_current is None else np.array(u_current, float), qdd, phid, F, s, sd, cur)
         return qdd, phid, F, s, sd, (cur if u_current is not None else None)
 
     def _rhs(self, t, q, qd, phi, u, w_fap, wdot_fap, u_current=None):
@@ -212,7 +217,7 @@ class VehicleSubsystem:
     def advance(self, k: int, voltages: np.ndarray) -> None:
         if k != self.k or self._rail_k is None:
             raise RuntimeError(f"vehicle: advance for step {k} at step {self.k} (output first)")
-        u = np.asarray(voltages, dtype=float)
+        u = np.array(voltages, dtype=float)   # a writeable copy (one compiled signature)
         w0, wdot = self._rail_k
         t0 = k * self.h
         dt = self.h / self.substeps
@@ -224,7 +229,7 @@ class VehicleSubsystem:
                 acc = np.array([self._acc_ext_full(t0 + (j + c) * dt)
                                 for j in range(self.substeps) for c in (0.0, 0.5, 1.0)])
             kd = self._kd
-            y = self._kn.rk4(y, u, np.asarray(w0, float), np.asarray(wdot, float), dt, self.substeps, self.s_des,
+            y = self._kn.rk4(y, u, np.array(w0, float), np.array(wdot, float), dt, self.substeps, self.s_des,
                              *self._mech_arrays, acc, self._i_max_arg(), kd.per_magnet, kd.scalars,
                              kd.saturation, kd.eddy)
         f = self._rhs_stacked
