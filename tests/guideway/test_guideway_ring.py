@@ -198,3 +198,31 @@ def test_compiled_step_equals_numpy_modal_loads(beam):
     with pytest.raises(ValueError, match="ahead of the ring"):
         gw.step(h, [0.5 * L, 9.5 * L], [0.6 * L, 9.6 * L], [1.0, 1.0])
     assert np.array_equal(gw.q, q_before)                    # a rejected step changes nothing
+
+
+def test_compiled_nodal_loads_equal_numpy(beam):
+    """Guideway.nodal_loads (numba loop) = nodal_loads_numpy (eq. 4-5), pillars included."""
+    L = beam.L
+    gw = Guideway(beam, 5, first_beam=1)
+    rng = np.random.default_rng(8)
+    x = np.concatenate([rng.uniform(1.0 * L, 6.0 * L - 1e-9, 300), [2.0 * L, 3.0 * L, 1.0 * L]])
+    F = rng.uniform(-5e4, 5e4, x.size)
+    got, ref = gw.nodal_loads(x, F), gw.nodal_loads_numpy(x, F)
+    assert np.abs(got - ref).max() <= 1e-12 * np.abs(ref).max()
+    assert got[..., 0].sum() == pytest.approx(F.sum(), rel=1e-12)
+    with pytest.raises(ValueError, match="ahead of the ring"):
+        gw.nodal_loads([6.5 * L], [1.0])
+
+
+def test_midspan_rate_equals_rail_rate(beam):
+    from maglev_guideway.subsystem import GuidewaySubsystem
+
+    gw = Guideway(beam, 4, first_beam=0)
+    sub = GuidewaySubsystem(gw, 1e-3)
+    x = np.array([0.4, 1.3, 2.2]) * beam.L
+    for _ in range(40):
+        gw.step(1e-3, x, x, [1e5, 2e5, 1e5])
+    ids, w, wt = sub.midspan_with_rate()
+    w_r, _, wt_r = gw.rail((ids + 0.5) * beam.L)
+    assert np.allclose(w, w_r, rtol=1e-12, atol=0) and np.allclose(wt, wt_r, rtol=1e-12, atol=1e-18)
+    assert np.abs(wt).max() > 0

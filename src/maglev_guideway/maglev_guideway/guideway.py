@@ -262,6 +262,18 @@ class Guideway:
         ndarray, shape (n_beams, n_nodes, 2)
             [F_z, M_y] [N, N m] at every node of every slot.
         """
+        x = np.array(np.atleast_1d(np.asarray(x, dtype=float)))
+        F = np.array(np.broadcast_to(np.asarray(F, dtype=float), x.shape))
+        out = np.zeros((self.n_beams, self.beam.n_nodes, 2))
+        bad = _nodal_loads_kernel(x, F, self._b_lo, self._slot_by_offset, self.L, self.beam.le,
+                                  self.beam.n_elements, out)
+        if bad >= 0:   # let _locate word the error for this position
+            self._locate(x, "x", allow_ahead=False)
+            raise ValueError(f"x: position {x[bad]!r} m is not on a beam of the ring")
+        return out
+
+    def nodal_loads_numpy(self, x: np.ndarray, F: np.ndarray) -> np.ndarray:
+        """:meth:`nodal_loads` in numpy (the reference of the compiled kernel)."""
         slot, xl, _ = self._locate(x, "x", allow_ahead=False)
         i, p = self.beam.element_loads(xl, F)
         out = np.zeros((self.n_beams, self.beam.n_nodes, 2))
@@ -372,6 +384,46 @@ class Guideway:
 
 
 @njit(cache=True)
+def _ring_coords(x, b_lo, slot_by_offset, L, le, n_el):
+    """(slot, element, xi) of a global position, or slot -1 if not finite / not on a ring beam."""
+    n_beams = slot_by_offset.shape[0]
+    if not np.isfinite(x):
+        return -1, 0, 0.0
+    b = np.floor(x / L)
+    if x >= (b + 1) * L:      # x / L rounded across a pillar: the products decide, as beam_index
+        b += 1
+    elif x < b * L:
+        b -= 1
+    off = int(b) - b_lo
+    if off < 0 or off >= n_beams:
+        return -1, 0, 0.0
+    xl = min(max(x - b * L, 0.0), L)
+    sx = xl * (1.0 / le)
+    e = min(int(sx), n_el - 1)
+    return slot_by_offset[off], e, sx - e
+
+
+@njit(cache=True)
+def _nodal_loads_kernel(x, F, b_lo, slot_by_offset, L, le, n_el, out):
+    """Equivalent nodal [F_z, M_y] of point forces per ring slot, eq. (4)-(5), summed into ``out``.
+
+    Returns -1, or the index of the first position that is not on a ring beam.
+    """
+    for a in range(x.shape[0]):
+        slot, e, xi = _ring_coords(x[a], b_lo, slot_by_offset, L, le, n_el)
+        if slot < 0:
+            return a
+        xi2 = xi * xi
+        xi3 = xi2 * xi
+        Fa = F[a]
+        out[slot, e, 0] += Fa * (1.0 - 3.0 * xi2 + 2.0 * xi3)
+        out[slot, e, 1] += Fa * (xi - 2.0 * xi2 + xi3) * -le
+        out[slot, e + 1, 0] += Fa * (3.0 * xi2 - 2.0 * xi3)
+        out[slot, e + 1, 1] += Fa * (xi3 - xi2) * -le
+    return -1
+
+
+@njit(cache=True)
 def _step_kernel(x01, F, b_lo, slot_by_offset, L, le, n_el, mode_poly, Ad, B0, B1, q, qd):
     """One exact FOH step of every ring beam under point forces (see :meth:`Guideway.step`).
 
@@ -383,22 +435,9 @@ def _step_kernel(x01, F, b_lo, slot_by_offset, L, le, n_el, mode_poly, Ad, B0, B
     m = F.shape[0]
     f = np.zeros((2, n_beams, n_modes))
     for a in range(2 * m):
-        x = x01[a]
-        if not np.isfinite(x):
+        slot, e, xi = _ring_coords(x01[a], b_lo, slot_by_offset, L, le, n_el)
+        if slot < 0:
             return a
-        b = np.floor(x / L)
-        if x >= (b + 1) * L:      # x / L rounded across a pillar: the products decide, as beam_index
-            b += 1
-        elif x < b * L:
-            b -= 1
-        off = int(b) - b_lo
-        if off < 0 or off >= n_beams:
-            return a
-        slot = slot_by_offset[off]
-        xl = min(max(x - b * L, 0.0), L)
-        sx = xl * (1.0 / le)
-        e = min(int(sx), n_el - 1)
-        xi = sx - e
         end = 1 if a >= m else 0
         Fa = F[a - m * end]
         for k in range(n_modes):
@@ -422,3 +461,4 @@ def compile_kernels() -> None:
     _step_kernel(np.zeros(0), np.zeros(0), 0, np.zeros(1, np.intp), 1.0, 1.0, 1, poly, Ad, B, B, np.zeros((1, 1)),
                  np.zeros((1, 1)))
     _rail_kernel(np.zeros(1), np.zeros(1, np.int64), 1.0, 1, np.zeros((1, 2, 4)))
+    _nodal_loads_kernel(np.zeros(0), np.zeros(0), 0, np.zeros(1, np.intp), 1.0, 1.0, 1, np.zeros((1, 2, 2)))

@@ -71,9 +71,8 @@ class GuidewaySubsystem:
         if self.rigid:
             z = np.zeros(len(ids))
             return ids, z, z.copy()
-        L = self.span_m
-        w, _, wt = self.gw.rail((ids + 0.5) * L)
-        return ids, np.asarray(w, float), np.asarray(wt, float)
+        gw = self.gw
+        return ids, gw.ring_midspan_deflections(), gw.qd @ gw._psi_mid
 
     def nodal_loads(self, x: np.ndarray, F: np.ndarray) -> np.ndarray:
         """Equivalent nodal forces and torques (eq. 5) of forces F at x per ring slot, (n_slots, n_nodes, 2)."""
