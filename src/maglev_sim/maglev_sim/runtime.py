@@ -399,6 +399,18 @@ class _TimedPublisher:
         self.publish_cdr(msgs.serialize(msg, self.msg_type))
 
 
+def all_finite(*arrays: np.ndarray) -> bool:
+    """True if every element of every array is finite.
+
+    Exact, and one reduction per array on the hot path: the sum of finite numbers is finite
+    unless it overflows, and only then (or with a NaN/inf present) are the elements checked.
+    """
+    for a in arrays:
+        if not math.isfinite(np.add.reduce(a, axis=None)) and not np.isfinite(a).all():
+            return False
+    return True
+
+
 def check_finite(topic: str, fields: tuple[str, ...]):
     """Validator: the given fields of a decoded JointState are finite (names and lengths are
     already guaranteed by the topic's codec)."""
@@ -406,7 +418,7 @@ def check_finite(topic: str, fields: tuple[str, ...]):
     def validate(msg: Any, k: int) -> None:
         for f in fields:
             arr = getattr(msg, f)
-            if not np.all(np.isfinite(arr)):
+            if not all_finite(arr):
                 bad = int(np.flatnonzero(~np.isfinite(arr))[0])
                 raise ContractViolation(f"{topic} for step {k}: '{f}'[{bad}] = {arr[bad]} is not finite")
     return validate

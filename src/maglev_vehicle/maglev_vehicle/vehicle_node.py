@@ -18,7 +18,7 @@ import numpy as np
 
 from maglev_sim import msgs, topics as T
 from maglev_sim.bus.base import QOS_LOCKSTEP
-from maglev_sim.runtime import LockstepNode, Phase, PhysicalFailure, check_finite
+from maglev_sim.runtime import LockstepNode, Phase, PhysicalFailure, all_finite, check_finite
 
 NODE_NAME = "vehicle_node"
 
@@ -104,7 +104,7 @@ class VehicleNode:
 
         arrays = (vo.gap_gmu_m, vo.gap_rate_gmu_m_s, vo.gap_fap_m, vo.z_gmu_m, vo.zdd_gmu_m_s2, vo.current_a,
                   vo.force_n, vo.q, vo.qd, vo.qdd, vo.flux)
-        nonfinite = not all(np.all(np.isfinite(a)) for a in arrays)
+        nonfinite = not all_finite(*arrays)
         cause = safety_check(self.sc, vo, self.mech)
         if cause is None and nonfinite:
             bad = [n for n, a in zip(("gap", "gap rate", "gap FAP", "z", "z acc", "current", "force", "q", "qd",

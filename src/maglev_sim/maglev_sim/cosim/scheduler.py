@@ -22,6 +22,7 @@ from maglev_control.subsystem import ControllerSubsystem
 from maglev_vehicle.subsystem import VehicleSubsystem
 
 from maglev_sim import bringup
+from maglev_sim.runtime import all_finite
 from maglev_sim.scenario import Scenario
 
 
@@ -69,7 +70,7 @@ def build_subsystems(sc: Scenario, models=None):
 def safety_check(sc: Scenario, vo, mech) -> str | None:
     """None when the step is safe, else a message naming the half magnet, where and when."""
     gaps = vo.gap_gmu_m
-    if not np.all(np.isfinite(gaps)) or not np.all(np.isfinite(vo.force_n)):
+    if not all_finite(gaps, vo.force_n):
         bad = int(np.flatnonzero(~np.isfinite(gaps) | ~np.isfinite(vo.force_n))[0])
         return f"numerical divergence (non-finite) at half magnet {mech.half_magnet_names[bad]} at t = {vo.t_s:.4f} s"
     lo = gaps < sc.gap_safe_min_m
