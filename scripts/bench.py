@@ -116,10 +116,12 @@ def timed_loop(sc, keep_series: bool = False) -> dict:
     stats = [dict(c.mpc.stats) for c in csubs]
     groups = []
     for j, (tm, st) in enumerate(zip(t_mpc, stats)):
+        n_blocks = st["block_solves"] + st["active_set_solves"]
         groups.append({"group": j, "n_half_magnets": int(len(csubs[j].indices)),
                        "us_per_step": tm / n * 1e6,
-                       "qp_steps": st["qp_solves"], "qp_blocks": st.get("block_solves", st["qp_solves"]),
-                       "us_per_qp_block": (st["solve_time_s"] / max(st.get("block_solves", st["qp_solves"]), 1)) * 1e6,
+                       "qp_steps": st["qp_solves"], "qp_blocks": n_blocks,
+                       "active_set_blocks": st["active_set_solves"], "osqp_blocks": st["block_solves"],
+                       "us_per_qp_block": st["solve_time_s"] / max(n_blocks, 1) * 1e6,
                        "failures": st["failures"], "max_iter": st["max_iter"]})
     guideway = per_step["guideway_output"] + per_step["guideway_advance"] + per_step["guideway_midspan"]
     vehicle = per_step["vehicle_output"] + per_step["vehicle_advance"]
@@ -159,12 +161,25 @@ def launch_run(mode: str, duration_s: float, groups: str = "per-section") -> dic
         else:
             res = launch.run_processes(sc, Path(td), router=f"tcp/127.0.0.1:{free_port()}", overwrite=True)
         total = time.perf_counter() - t0
+        recorded = _recorded_messages(res.mcap)
     sim = res.completed_steps * res.h_s
     return {"status": res.status, "error": res.error, "completed_steps": res.completed_steps,
             "n_steps": res.n_steps, "sim_s": sim, "wall_s": res.wall_time_s, "wall_incl_start_s": total,
             "rtf": sim / res.wall_time_s if res.wall_time_s else None,
             "n_processes": (len(res.processes) + 1) if res.processes else 1,
-            "counters": _jsonable(res.counters)}
+            "counters": _jsonable(res.counters), "recorded_messages": recorded}
+
+
+def _recorded_messages(path) -> int | None:
+    """Message count of a finished MCAP file (its summary statistics)."""
+    try:
+        from mcap.reader import make_reader
+
+        with open(path, "rb") as f:
+            summ = make_reader(f).get_summary()
+        return int(summ.statistics.message_count) if summ and summ.statistics else None
+    except Exception:  # noqa: BLE001 - a figure of the report, not a check
+        return None
 
 
 def _jsonable(x):
@@ -200,7 +215,10 @@ def zenoh_latency(n_msgs: int) -> dict:
         rtts = []
         deadline = time.monotonic() + 30.0
         warm = 50
+        cpu0 = None
         while len(rtts) < n_msgs + warm and time.monotonic() < deadline:
+            if len(rtts) == warm and cpu0 is None:
+                cpu0 = time.process_time()
             got.clear()
             t0 = time.perf_counter_ns()
             pub.publish_cdr(payload)
@@ -208,12 +226,16 @@ def zenoh_latency(n_msgs: int) -> dict:
                 bus.spin_once(0.01)
             if got:
                 rtts.append(got[0] - t0)
+        cpu = time.process_time() - (cpu0 if cpu0 is not None else time.process_time())
         rtts = np.array(rtts[warm:], dtype=float) / 1e3
         if rtts.size == 0:
             raise RuntimeError("no echo received")
         one = rtts / 2.0
+        # this process sends one and receives one message per round trip (all its threads: Zenoh's
+        # runtime and the embedded router included)
         return {"one_way_us_median": float(np.median(one)), "one_way_us_p90": float(np.percentile(one, 90)),
-                "one_way_us_min": float(one.min()), "round_trips": int(rtts.size), "payload_bytes": len(payload)}
+                "one_way_us_min": float(one.min()), "round_trips": int(rtts.size), "payload_bytes": len(payload),
+                "cpu_us_per_message": cpu / (2 * rtts.size) * 1e6}
     finally:
         if echo is not None:
             echo.kill()
@@ -447,19 +469,37 @@ def render_markdown(r: dict) -> str:
         for key in ("total", "guideway", "vehicle_magnets", "mpc_all_groups", "scheduler_other",
                     "guideway_output", "guideway_advance", "guideway_midspan", "vehicle_output", "vehicle_advance"):
             L.append(f"| {key} | {u[key]:.1f} |")
-        L += ["", "| MPC group | half magnets | µs per step | constrained steps | QP blocks solved | µs per QP block | failures |",
-              "|---|---|---|---|---|---|---|"]
+        L += ["", "| MPC group | half magnets | µs per step | constrained steps | QP blocks solved | "
+              "of them certified active set / OSQP | µs per QP block | failures |",
+              "|---|---|---|---|---|---|---|---|"]
         for g in bd["mpc_groups"]:
             L.append(f"| {g['group']} | {g['n_half_magnets']} | {g['us_per_step']:.1f} | {g['qp_steps']} | "
-                     f"{g['qp_blocks']} | {g['us_per_qp_block']:.0f} | {g['failures']} |")
+                     f"{g['qp_blocks']} | {g.get('active_set_blocks', '–')} / {g.get('osqp_blocks', '–')} | "
+                     f"{g['us_per_qp_block']:.1f} | {g['failures']} |")
         L.append(f"\nCritical path per step if guideway and controllers ran in parallel: "
                  f"{bd['critical_path_us_per_step']:.0f} µs (vehicle + max(guideway, slowest group)).")
+    for mode in ("mode_single", "mode_processes"):
+        run = ref.get(mode, {})
+        cnt = run.get("counters") or {}
+        steps = max(run.get("completed_steps") or 0, 1)
+        if not cnt:
+            continue
+        L += ["", f"### Node counters, `--{mode.replace('_', ' ')}` (the nodes' own counters, also on /diagnostics)", "",
+              "| node | compute µs/step | publish µs/step | waiting µs/step | messages in per step |", "|---|---|---|---|---|"]
+        for name, c in cnt.items():
+            L.append(f"| {name} | {c.get('compute_s', 0) / steps * 1e6:.0f} | {c.get('publish_s', 0) / steps * 1e6:.0f} | "
+                     f"{c.get('wait_s', 0) / steps * 1e6:.0f} | {c.get('messages_in', 0) / steps:.1f} |")
+        if run.get("recorded_messages"):
+            L.append(f"\nRecorded: {run['recorded_messages'] / steps:.1f} messages per step (MCAP statistics); "
+                     f"wall time per step {run['wall_s'] / steps * 1e6:.0f} µs.")
     zl = r["zenoh_latency"]
     L += ["", "## Messaging floor (Zenoh, two processes, loopback)", ""]
     if "one_way_us_median" in zl:
         L += [f"One-way latency of a JointState of 48 doubles ({zl['payload_bytes']} B): median "
               f"{zl['one_way_us_median']:.0f} µs, p90 {zl['one_way_us_p90']:.0f} µs, min {zl['one_way_us_min']:.0f} µs "
-              f"({zl['round_trips']} round trips)."]
+              f"({zl['round_trips']} round trips). CPU per message sent or received (all threads of the "
+              f"pinging process, which also hosts the router, over its sends and receives): "
+              f"{zl.get('cpu_us_per_message', float('nan')):.0f} µs."]
         ls = r.get("lockstep", {})
         if ls:
             L.append(f"Lock-step floor (2 hops per step): {ls['messaging_floor_us_per_step']:.0f} µs per step; the "
@@ -506,24 +546,65 @@ def render_markdown(r: dict) -> str:
                  f"{_fmt(c.get('n_states'))} | {_fmt(c.get('state_bytes'))} | {_fmt(c.get('us_per_step'), 1)} | "
                  f"{_fmt(c.get('tracemalloc_peak_kb'), 0)} | {_status(c)} |")
     L += ["", f"Benchmark wall time: {r['bench_wall_s']:.0f} s.", ""]
-    bd = r.get("breakdown", {}) or {}
-    L += ["", "## Targets: where they stand and what limits them", "",
-          "- **RTF ≥ 10 in `--mode single` / ≥ 1 in `--mode processes`: not met** (table above). The "
-          "per-step budget for RTF 10 is 100 µs; the numpy implementation spends about that on the "
-          "vehicle alone (4 RK4 stages × one vectorised magnet + mechanics evaluation of ~25 µs), "
-          "and at 600 km/h on the elastic guideway most steps have at least one half magnet at its "
-          "voltage bound, so OSQP runs for ~1–3 blocks per group per step (~250 µs each: the QP of "
-          "this open-loop unstable, high-gain plant is ill-conditioned). On a rigid guideway (no "
-          "QPs) the direct scheduler is ~4× faster.",
-          "- Next steps, in the order of the measured shares: a compiled vehicle step (numba) and "
-          "guideway step, fewer QP iterations (horizon 10 gave the same gaps 30 % faster in a test), "
-          "and for `--mode processes` fewer processes than cores is the limit on this 2-core machine: "
-          "six Python processes context-switch on two cores, so the lock-step overhead is far above "
-          "the 2-hop Zenoh floor; peer-to-peer Zenoh (no router hop) would halve the floor.",
-          "- **Peak memory of a 10 km run within 5 % of a 1 km run: met** (moving system boundaries: "
-          "the guideway state is a fixed ring of beams).",
-          ""]
+    L += ["", "## Targets: where they stand and what limits them", ""] + _limits(r)
     return "\n".join(L)
+
+
+def _limits(r: dict) -> list[str]:
+    """The targets, each with the measured figure and the measured reason it is (not) met."""
+    ref, bd, zl = r["reference"], r.get("breakdown", {}) or {}, r.get("zenoh_latency", {}) or {}
+    L = []
+    direct = (bd.get("us_per_step") or {}).get("total")
+    single, proc = ref.get("mode_single", {}), ref.get("mode_processes", {})
+    def per_step(run):
+        return run["wall_s"] / max(run.get("completed_steps") or 1, 1) * 1e6 if run.get("wall_s") else None
+    s_us, p_us = per_step(single), per_step(proc)
+    if single.get("rtf") is not None and direct:
+        msgs_step = (single.get("recorded_messages") or 0) / max(single.get("completed_steps") or 1, 1)
+        verdict = "met" if single["rtf"] >= 10 else "not met"
+        L.append(f"- **`--mode single` RTF ≥ 10: {verdict}** ({single['rtf']:.2f}). RTF 10 leaves 100 µs per "
+                 f"step. The physics alone (direct scheduler: guideway, vehicle, 3 MPC groups, no bus) takes "
+                 f"{direct:.0f} µs per step, i.e. RTF {1000 / direct:.1f}; the in-process bus adds "
+                 f"{s_us - direct:.0f} µs per step for its {msgs_step:.0f} recorded messages per step "
+                 f"(≈ {(s_us - direct) / max(msgs_step, 1):.0f} µs per message: CDR encode, delivery, decode, "
+                 "finiteness check, lock-step bookkeeping and the MCAP writer, all Python).")
+    if proc.get("rtf") is not None:
+        cnt = proc.get("counters") or {}
+        steps = max(proc.get("completed_steps") or 1, 1)
+        deliveries = sum(c.get("messages_in", 0) for c in cnt.values()) / steps
+        recorded = (proc.get("recorded_messages") or 0) / steps
+        cpu_msg = zl.get("cpu_us_per_message")
+        verdict = "met" if proc["rtf"] >= 1 else "not met"
+        line = (f"- **`--mode processes` RTF ≥ 1: {verdict}** ({proc['rtf']:.3f}, {proc.get('n_processes')} "
+                f"processes on {r['machine']['cores']} cores, {p_us:.0f} µs per step).")
+        if cpu_msg:
+            # Python-level send/receive events per step: every recorded message is published once
+            # and received by the recorder, the nodes receive their inputs, and the lock-step adds
+            # one step_done per node (sent and received) and one grant (sent, received by each node)
+            n_nodes = len(cnt)
+            events = 2 * recorded + deliveries + 3 * n_nodes + 1
+            cpu_step = events * cpu_msg
+            line += (f" Per step {recorded:.0f} messages are published and recorded, {deliveries:.0f} delivered "
+                     f"to nodes, plus the lock-step's grants and acknowledgements: ≈ {events:.0f} Python-level "
+                     f"send/receive events × {cpu_msg:.0f} µs of CPU each (measured above, routing included) ≈ "
+                     f"{cpu_step / 1000:.1f} ms of CPU per step, which {r['machine']['cores']} cores alone turn into "
+                     f"RTF ≈ {r['machine']['cores'] * 1000 / cpu_step:.2f} (measured {proc['rtf']:.2f}) before any "
+                     "physics: the distributed run is bound by zenoh-python's per-message CPU on this machine, "
+                     "not by the simulation.")
+        L.append(line)
+    ls = r.get("lockstep", {})
+    if "processes_overhead_x_floor" in ls:
+        L.append(f"- **Lock-step overhead ≤ 2× the messaging floor: not met** "
+                 f"({ls['processes_overhead_x_floor']:.1f}×): the floor is two one-way latencies per step "
+                 f"({ls['messaging_floor_us_per_step']:.0f} µs), but the run is CPU-bound (above), so the "
+                 "overhead is the per-message CPU of every process queued on two cores.")
+    tl = r.get("scaling_track_length", [])
+    if len(tl) == 2 and all("peak_rss_mb" in c for c in tl):
+        rel = tl[1]["peak_rss_mb"] / tl[0]["peak_rss_mb"] - 1.0
+        L.append(f"- **Peak memory of a 10 km run within 5 % of a 1 km run: {'met' if abs(rel) <= 0.05 else 'not met'}** "
+                 f"({rel * 100:+.1f} %; moving system boundaries keep a fixed ring of beams).")
+    L.append("")
+    return L
 
 
 def child_main(kind: str, spec_json: str) -> int:
