@@ -119,11 +119,9 @@ class LockstepRecorder(Recorder):
     def _write_step(self, k: int) -> None:
         box = self._buf.pop(k, {})
         t = k * self.h_ns
-        for topic in self.step_topics:
-            if topic in box:
-                Recorder.record_cdr(self, topic, self._types[topic], box[topic])
-        for topic, mt, data in self._other.pop(k, []):
-            Recorder.record_cdr(self, topic, mt, data)
+        items = [(topic, self._types[topic], box[topic]) for topic in self.step_topics if topic in box]
+        items += self._other.pop(k, [])
+        self.record_many(items)
         self.record(TOPIC_CLOCK, msgs.CLOCK, msgs.serialize(msgs.clock(t), msgs.CLOCK), t)
         self.flushed = k
 

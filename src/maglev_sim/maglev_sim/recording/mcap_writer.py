@@ -291,30 +291,36 @@ class McapRunWriter:
     # ------------------------------------------------------------------ hot path
     def write(self, topic: str, msg_type: str, cdr: bytes, log_time_ns: int, publish_time_ns: int | None = None) -> None:
         """Append one CDR message (encapsulation header included) at sim time ``log_time_ns``."""
+        self.write_many(((topic, msg_type, cdr, log_time_ns, publish_time_ns),))
+
+    def write_many(self, items) -> None:
+        """Append messages ``(topic, msg_type, cdr, log_time_ns, publish_time_ns or None)`` in order.
+
+        One lock and one signal deferral for the batch (the lock-step recorder writes a whole step
+        at once); each message is written exactly as by :meth:`write`.
+        """
         with self._lock:
             self._busy += 1
             try:
                 self._check_open()
-                t = self._topics.get(topic)
-                if t is None or t.msg_type != msg_type:
-                    self.add_topic(topic, msg_type)
-                    t = self._topics[topic]
-                t.count += 1
-                log_time_ns = int(log_time_ns)
-                self._writer.add_message(
-                    channel_id=t.channel_id,
-                    log_time=log_time_ns,
-                    data=cdr,
-                    publish_time=log_time_ns if publish_time_ns is None else int(publish_time_ns),
-                    sequence=t.count & 0xFFFFFFFF,
-                )
                 st = self.stats
-                st.message_count += 1
-                st.per_topic[topic] = t.count
-                if st.start_ns is None or log_time_ns < st.start_ns:
-                    st.start_ns = log_time_ns
-                if st.end_ns is None or log_time_ns > st.end_ns:
-                    st.end_ns = log_time_ns
+                add = self._writer.add_message
+                for topic, msg_type, cdr, log_time_ns, publish_time_ns in items:
+                    t = self._topics.get(topic)
+                    if t is None or t.msg_type != msg_type:
+                        self.add_topic(topic, msg_type)
+                        t = self._topics[topic]
+                    t.count += 1
+                    log_time_ns = int(log_time_ns)
+                    add(channel_id=t.channel_id, log_time=log_time_ns, data=cdr,
+                        publish_time=log_time_ns if publish_time_ns is None else int(publish_time_ns),
+                        sequence=t.count & 0xFFFFFFFF)
+                    st.message_count += 1
+                    st.per_topic[topic] = t.count
+                    if st.start_ns is None or log_time_ns < st.start_ns:
+                        st.start_ns = log_time_ns
+                    if st.end_ns is None or log_time_ns > st.end_ns:
+                        st.end_ns = log_time_ns
                 if self._max_age is not None:
                     now = time.monotonic()
                     if self._chunk_opened_at is None:

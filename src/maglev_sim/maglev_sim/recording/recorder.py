@@ -147,6 +147,22 @@ class Recorder:
         self.writer.write(topic, msg_type, bytes(data), t)
         self.count += 1
 
+    def record_many(self, items) -> None:
+        """:meth:`record_cdr` for ``(topic, msg_type, data)`` items, written as one batch."""
+        batch = []
+        for topic, msg_type, data in items:
+            if is_stamped_first(msg_type):
+                t = stamp_ns_from_cdr(data)
+                if t > self.last_t_ns:
+                    self.last_t_ns = t
+            else:
+                t = self.last_t_ns
+            if topic not in self._subs and not self.writer.has_topic(topic):
+                self.writer.add_topic(topic, msg_type, self.qos_for(topic, msg_type))
+            batch.append((topic, msg_type, bytes(data), t, None))
+        self.writer.write_many(batch)
+        self.count += len(batch)
+
     def record(self, topic: str, msg_type: str, cdr: bytes, t_ns: int) -> None:
         """Direct in-process path: write ``cdr`` at sim time ``t_ns`` without the bus."""
         if t_ns > self.last_t_ns:
