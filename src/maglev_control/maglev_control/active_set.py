@@ -167,10 +167,12 @@ def solve_block(G, HA, z, lo, hi, up, dn, V_star, tries):
 
 def compile_now() -> None:
     """Load (or compile) the kernels now, so the first controller sample does not pay for it."""
-    G = np.eye(2)
-    z = np.array([2.0, 0.0])
-    lo, hi = np.full(2, -1.0), np.full(2, 1.0)
-    solve_block(G, np.eye(2), z, lo, hi, z > hi, z < lo, z.copy(), 2)
+    G = np.eye(2)[None]
+    z = np.array([[2.0, 0.0]])
+    lo, hi = np.full((1, 2), -1.0), np.full((1, 2), 1.0)
+    solve_blocks(np.zeros(1, np.int64), G, G.copy(), z, lo, hi, z.copy(), np.zeros(1, np.bool_), z > hi, z < lo,
+                 np.arange(2, dtype=np.int64), 2, np.ones(1), z.copy(), np.zeros(1, np.bool_), z.copy(), z.copy(),
+                 z > hi, z < lo)
 
 
 @njit(cache=True)
@@ -248,3 +250,40 @@ def step_post(V0, u_s, u0, u_max, Aa, Ba, x_filt, x_pred, u):
             for b in range(4):
                 v += Aa[j, a, b] * x_filt[j, b]
             x_pred[j, a] = v + Ba[j, a] * du
+
+
+@njit(cache=True)
+def solve_blocks(todo, G, HA, z, lo, hi, V_star, prev_ok, prev_up, prev_dn, shift, tries, scale, V, ok,
+                 new_V, new_y, new_up, new_dn):
+    """:func:`solve_block` for the blocks ``todo`` of a group, in one call; returns how many were certified.
+
+    The first guess of block j is its previous step's active set shifted by one sample
+    (``prev_up/prev_dn[j, shift]``, where ``prev_ok[j]``), else the rows V* violates.  A certified
+    block gets ``ok[j] = True``, its optimum in ``V[j]`` and, for the next step, its solution,
+    scaled multipliers (``y * scale[j]``, OSQP's problem) and active set in ``new_*[j]``; the
+    others are left for OSQP.
+    """
+    nc = z.shape[1]
+    up = np.empty(nc, np.bool_)
+    dn = np.empty(nc, np.bool_)
+    count = 0
+    for a in range(todo.shape[0]):
+        j = todo[a]
+        for i in range(nc):
+            if prev_ok[j]:
+                up[i] = prev_up[j, shift[i]]
+                dn[i] = prev_dn[j, shift[i]]
+            else:
+                up[i] = z[j, i] > hi[j, i]
+                dn[i] = z[j, i] < lo[j, i]
+        o, Vj, yj = solve_block(G[j], HA[j], z[j], lo[j], hi[j], up, dn, V_star[j], tries)
+        ok[j] = o
+        if o:
+            count += 1
+            V[j, :] = Vj
+            new_V[j, :] = Vj
+            for i in range(nc):
+                new_y[j, i] = yj[i] * scale[j]
+                new_up[j, i] = yj[i] > 0.0
+                new_dn[j, i] = yj[i] < 0.0
+    return count

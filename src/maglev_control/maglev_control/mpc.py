@@ -55,7 +55,7 @@ import osqp
 import scipy.linalg
 import scipy.sparse as sp
 
-from .active_set import compile_now, solve_block, step_post, step_pre
+from .active_set import compile_now, solve_blocks, step_post, step_pre
 from .model import IDX_CURRENT, IDX_GAP, NX, DiscreteModel, HalfMagnetLinearModel
 from .observer import IDX_DIST, NA, KalmanObserver, ObserverNoise
 from .params import MPCParams
@@ -192,7 +192,7 @@ class MPCGroup:
                      self._T_0, self._T_d, self._W_step, self.c_lo, self.c_hi, m.u0, self._base_rows, self._xs_idx,
                      self.N, *scratch)
             step_post(np.zeros(n), np.zeros(n), m.u0, m.u_max, ob.Aa, ob.Ba, ob.x_pred, np.empty((n, NA)), np.empty(n))
-        self._last = None  # {block: (V, y, up, lo)} of the previous step's solved blocks (warm start, active set)
+        self._forget_solutions()
         self.last_V = np.zeros((n, N))
         self.stats = dict(steps=0, qp_solves=0, block_solves=0, active_set_solves=0, refined=0, unconstrained_steps=0, failures=0,
                           inaccurate=0, fallback_moves=0, solve_time_s=0.0, step_time_s=0.0,
@@ -302,7 +302,7 @@ class MPCGroup:
             xa[:, IDX_CURRENT] = np.broadcast_to(np.asarray(i_meas, float), (self.n,)) - m.i0
         xa[:, IDX_DIST] = -np.einsum("ni,ni->n", self.dm.C_acc, xa[:, :NX])
         self.observer.reset(xa)
-        self._last = None
+        self._forget_solutions()
         self.last_V = np.zeros((self.n, self.N))
 
     def step(self, s_meas, a_meas, i_meas) -> np.ndarray:
@@ -351,6 +351,13 @@ class MPCGroup:
         return u
 
     # ---------------------------------------------------------------- internals
+    def _forget_solutions(self) -> None:
+        """Drop the previous step's block solutions (warm starts and active-set guesses)."""
+        n, N, nc = self.n, self.N, self.nc
+        self._prev_ok = np.zeros(n, dtype=np.bool_)
+        self._prev_V, self._prev_y = np.zeros((n, N)), np.zeros((n, nc))
+        self._prev_up, self._prev_dn = np.zeros((n, nc), dtype=np.bool_), np.zeros((n, nc), dtype=np.bool_)
+
     def _step_compiled(self, s_meas, a_meas, i_meas, t0) -> np.ndarray:
         """:meth:`step` with the arithmetic in ``step_pre``/``step_post`` (same formulas)."""
         m, n, N, ob = self.model, self.n, self.N, self.observer
@@ -420,26 +427,24 @@ class MPCGroup:
         auto = self.params.qp_mode == "auto"
         todo = np.flatnonzero(~feasible) if auto else np.arange(self.n)
         V = V_star.copy()
-        last = self._last if self._last is not None else {}
-        solved: dict[int, tuple] = {}
+        n, N, nc = self.n, self.N, self.nc
+        prev_ok, prev_V, prev_y = self._prev_ok, self._prev_V, self._prev_y
+        # this step's solved blocks: the next step's warm starts and first active-set guesses
+        ok = np.zeros(n, dtype=np.bool_)
+        new_V, new_y = np.zeros((n, N)), np.zeros((n, nc))
+        new_up, new_dn = np.zeros((n, nc), dtype=np.bool_), np.zeros((n, nc), dtype=np.bool_)
         failed, worst_status, status_txt = 0, None, "solved"
         st = self.stats
         t0 = time.perf_counter()
         q = None
+        if auto and self.params.active_set_tries and todo.size:
+            n_cert = solve_blocks(todo, self._G, self._HA, z, lo, hi, np.ascontiguousarray(V_star), prev_ok,
+                                  self._prev_up, self._prev_dn, self._shift, self.params.active_set_tries, self._scale,
+                                  V, ok, new_V, new_y, new_up, new_dn)
+            st["active_set_solves"] += n_cert
+            if n_cert:
+                todo = todo[~ok[todo]]
         for j in todo.tolist():
-            prev = last.get(j)
-            if auto and self.params.active_set_tries:
-                if prev is not None:
-                    up, dn = prev[2][self._shift], prev[3][self._shift]
-                else:
-                    up, dn = z[j] > hi[j], z[j] < lo[j]
-                ok, Vj, yj = solve_block(self._G[j], self._HA[j], z[j], lo[j], hi[j], up, dn, V_star[j],
-                                         self.params.active_set_tries)
-                if ok:
-                    V[j] = Vj
-                    solved[j] = (Vj, yj * self._scale[j], yj > 0, yj < 0)
-                    st["active_set_solves"] += 1
-                    continue
             if q is None:
                 q = np.einsum("nki,ni->nk", self.qp.F, e0) * self._scale[:, None]
             st["block_solves"] += 1
@@ -451,9 +456,9 @@ class MPCGroup:
             if polish != self._polish_set[j]:
                 s.update_settings(polishing=polish)
                 self._polish_set[j] = polish
-            if prev is not None:  # shifted previous solution, last move repeated
-                Vp, yp = prev[0], prev[1]
-                s.warm_start(x=np.concatenate([Vp[1:], Vp[-1:]]), y=yp)
+            if prev_ok[j]:  # shifted previous solution, last move repeated
+                Vp = prev_V[j]
+                s.warm_start(x=np.concatenate([Vp[1:], Vp[-1:]]), y=prev_y[j])
             else:
                 s.warm_start(x=V_star[j], y=np.zeros(self.nc))
             res = s.solve(raise_error=False)
@@ -467,9 +472,10 @@ class MPCGroup:
                     st["inaccurate"] += 1
                     status_txt = res.info.status
                 V[j] = x
-                y = np.asarray(res.y).copy()
+                y = np.asarray(res.y)
                 tol_y = 1e-9 * max(np.abs(y).max(), 1e-300)
-                solved[j] = (x.copy(), y, y > tol_y, y < -tol_y)
+                ok[j] = True
+                new_V[j], new_y[j], new_up[j], new_dn[j] = x, y, y > tol_y, y < -tol_y
             else:
                 failed += 1
                 if worst_status is None:
@@ -481,5 +487,5 @@ class MPCGroup:
         if failed:
             st["failures"] += 1
             st["fallback_moves"] += failed
-        self._last = solved or None
+        self._prev_ok, self._prev_V, self._prev_y, self._prev_up, self._prev_dn = ok, new_V, new_y, new_up, new_dn
         return V
