@@ -367,7 +367,10 @@ class Guideway:
         """
         if not math.isfinite(x_rear):
             raise ValueError(f"x_rear: {x_rear!r} must be finite")
-        target = int(self.beam_index(x_rear)) - self.extra_behind
+        x_rear, L = float(x_rear), float(self.L)
+        b = math.floor(x_rear / L)   # beam_index for one float, without numpy
+        b += int(x_rear >= (b + 1) * L) - int(x_rear < b * L)
+        target = b - self.extra_behind
         if target <= self._b_lo:
             return []
         n = self.n_beams

@@ -92,7 +92,7 @@ class GuidewaySubsystem:
         if not self.rigid:
             F = np.asarray(forces.force_n, dtype=float)
             x_rear = float(np.min(x1))
-            if self.rigid_before is not None:
+            if self.rigid_before is not None and x0.min() < self.rigid_before:
                 # a force entering the first beam during the step starts at its support,
                 # where every mode shape is zero: clipping x0 there is exact for the modal load
                 on = x1 >= self.rigid_before
@@ -100,7 +100,7 @@ class GuidewaySubsystem:
                 x_rear = max(x_rear, self.rigid_before)
             self.gw.step(self.h, x0, x1, F)
             self.recycled += len(self.gw.update_boundaries(x_rear))
-            _, mid = self.midspan()
-            self.midspan_max_m = max(self.midspan_max_m, float(np.max(np.abs(mid))))
+            mid = self.gw.ring_midspan_deflections()
+            self.midspan_max_m = max(self.midspan_max_m, float(np.abs(mid).max()))
         self.k += 1
 
