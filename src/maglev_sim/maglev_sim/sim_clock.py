@@ -338,7 +338,10 @@ class SimClock:
                         self.recorder.flush(self.completed)
                     last_progress = time.monotonic()
                     new_grant = min(self.completed + self.window, target)
-                    if new_grant > granted:
+                    # renew in strides of half the window (every node keeps >= window/2 steps of
+                    # slack): a quarter of the grant messages of renewing at every step
+                    if new_grant > granted and (new_grant - granted >= max(1, self.window // 2)
+                                                or new_grant == target):
                         granted = new_grant
                         self._publish_grant(granted)
                 elif self.recorder is not None and self.recorder.flushed < self.completed:
