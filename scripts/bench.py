@@ -167,7 +167,8 @@ def launch_run(mode: str, duration_s: float, groups: str = "per-section") -> dic
             "n_steps": res.n_steps, "sim_s": sim, "wall_s": res.wall_time_s, "wall_incl_start_s": total,
             "rtf": sim / res.wall_time_s if res.wall_time_s else None,
             "n_processes": (len(res.processes) + 1) if res.processes else 1,
-            "counters": _jsonable(res.counters), "recorded_messages": recorded}
+            "counters": _jsonable(res.counters), "recorded_messages": recorded,
+            "clock_cpu_s": (res.clock or {}).get("cpu_s")}
 
 
 def _recorded_messages(path) -> int | None:
@@ -577,20 +578,27 @@ def _limits(r: dict) -> list[str]:
         verdict = "met" if proc["rtf"] >= 1 else "not met"
         line = (f"- **`--mode processes` RTF ≥ 1: {verdict}** ({proc['rtf']:.3f}, {proc.get('n_processes')} "
                 f"processes on {r['machine']['cores']} cores, {p_us:.0f} µs per step).")
-        if cpu_msg:
-            # Python-level send/receive events per step: every recorded message is published once
-            # and received by the recorder, the nodes receive their inputs, and the lock-step adds
-            # one step_done per node (sent and received) and one grant (sent, received by each node)
-            n_nodes = len(cnt)
-            events = 2 * recorded + deliveries + 3 * n_nodes + 1
-            cpu_step = events * cpu_msg
-            line += (f" Per step {recorded:.0f} messages are published and recorded, {deliveries:.0f} delivered "
-                     f"to nodes, plus the lock-step's grants and acknowledgements: ≈ {events:.0f} Python-level "
-                     f"send/receive events × {cpu_msg:.0f} µs of CPU each (measured above, routing included) ≈ "
-                     f"{cpu_step / 1000:.1f} ms of CPU per step, which {r['machine']['cores']} cores alone turn into "
-                     f"RTF ≈ {r['machine']['cores'] * 1000 / cpu_step:.2f} (measured {proc['rtf']:.2f}) before any "
-                     "physics: the distributed run is bound by zenoh-python's per-message CPU on this machine, "
-                     "not by the simulation.")
+        n_nodes = len(cnt)
+        # Python-level send/receive events per step: every recorded message is published once
+        # and received by the recorder, the nodes receive their inputs, and the lock-step adds
+        # one step_done per node (sent and received) and a grant every window/2 steps
+        events = 2 * recorded + deliveries + 2 * n_nodes + 1
+        cpu_nodes = [c.get("process_cpu_s") for c in cnt.values()]
+        if proc.get("clock_cpu_s") is not None and all(v is not None for v in cpu_nodes):
+            cpu_step = (proc["clock_cpu_s"] + sum(cpu_nodes)) / steps * 1e6
+            avail = r["machine"]["cores"] * p_us
+            compute = sum(c.get("compute_s", 0) - c.get("publish_s", 0) for c in cnt.values()) / steps * 1e6
+            line += (f" Measured CPU of all its processes during the run: {cpu_step / 1000:.1f} ms per step of the "
+                     f"{avail / 1000:.1f} ms that {r['machine']['cores']} cores offer in a step "
+                     f"({100 * cpu_step / avail:.0f} % busy): the run is CPU-bound. Of it, the phases without "
+                     f"their publish calls take {compute / 1000:.1f} ms; the remaining "
+                     f"{(cpu_step - compute) / 1000:.1f} ms go to messaging — {events:.0f} Python-level "
+                     f"send/receive events per step ({recorded:.0f} messages published and recorded, "
+                     f"{deliveries:.0f} delivered to nodes, the lock-step's acknowledgements and grants), "
+                     f"≈ {(cpu_step - compute) / events:.0f} µs of CPU each (the latency test above: "
+                     f"{cpu_msg or float('nan'):.0f} µs). RTF 1 would need the whole step, messaging included, "
+                     f"within {r['machine']['cores']} ms of CPU: zenoh-python's per-message cost on this "
+                     "machine alone exceeds that, whatever the physics costs.")
         L.append(line)
     ls = r.get("lockstep", {})
     if "processes_overhead_x_floor" in ls:

@@ -123,7 +123,8 @@ class Phase:
 class NodeCounters:
     """Where a node's wall time went [s]: ``compute_s`` inside phases (numerics, encoding,
     publishing), ``wait_s`` blocked waiting for messages or grants, ``deliver_s`` running
-    callbacks (decoding and checking inputs)."""
+    callbacks (decoding and checking inputs); ``process_cpu_s`` (in :meth:`as_values`) is the
+    process's CPU time since the first grant."""
 
     steps: int = 0
     compute_s: float = 0.0
@@ -134,12 +135,17 @@ class NodeCounters:
     phase_s: dict = field(default_factory=dict)
     started_wall_s: float = 0.0
     first_grant_wall_s: float | None = None
+    first_grant_cpu_s: float | None = None
 
     def as_values(self) -> dict[str, Any]:
-        d = {k: v for k, v in asdict(self).items() if k not in ("phase_s", "started_wall_s", "first_grant_wall_s")}
+        d = {k: v for k, v in asdict(self).items()
+             if k not in ("phase_s", "started_wall_s", "first_grant_wall_s", "first_grant_cpu_s")}
         d.update({f"phase_{k}_s": v for k, v in self.phase_s.items()})
         if self.first_grant_wall_s is not None:
             d["running_s"] = time.perf_counter() - self.first_grant_wall_s
+            # CPU of the whole process (all threads: Zenoh's too) since the run started; in the
+            # single-process mode every node reports the same process
+            d["process_cpu_s"] = time.process_time() - self.first_grant_cpu_s
         return d
 
 
@@ -245,6 +251,7 @@ class LockstepNode:
         self._clock_seen = True
         if self.counters.first_grant_wall_s is None:
             self.counters.first_grant_wall_s = time.perf_counter()
+            self.counters.first_grant_cpu_s = time.process_time()
         self.granted = max(self.granted, step_of(msgs.stamp_ns(msg.clock), self.h_ns))
 
     def _on_control(self, msg: Any) -> None:

@@ -42,6 +42,8 @@ class ClockResult:
     per_node_last_step: dict = field(default_factory=dict)
     #: wall time [ns since the Unix epoch] at which the clock ended the run
     stopped_unix_ns: int = 0
+    #: CPU time of the clock's process during the run [s] (all threads: router, recorder)
+    cpu_s: float = 0.0
 
     @property
     def ok(self) -> bool:
@@ -50,7 +52,7 @@ class ClockResult:
     def as_dict(self) -> dict:
         return {"status": self.status, "completed_steps": self.completed_steps, "n_steps": self.n_steps,
                 "error": self.error, "unstable_cause": self.unstable_cause, "failed_node": self.failed_node,
-                "wall_time_s": self.wall_time_s, "discovery_s": self.discovery_s,
+                "wall_time_s": self.wall_time_s, "discovery_s": self.discovery_s, "cpu_s": self.cpu_s,
                 "last_done": dict(self.per_node_last_step), "stopped_unix_ns": self.stopped_unix_ns}
 
 
@@ -314,9 +316,11 @@ class SimClock:
         disc = 0.0
         status, error, cause, failed_node = COMPLETED, None, None, None
         t_run = t_start
+        cpu_run = time.process_time()
         try:
             disc = self.wait_for_nodes()
             t_run = time.perf_counter()
+            cpu_run = time.process_time()
             granted = min(self.window, self.n_steps) - 1
             self._publish_grant(granted)
             last_progress = time.monotonic()
@@ -367,7 +371,7 @@ class SimClock:
         except KeyboardInterrupt:
             status, error = INTERRUPTED, f"interrupted (SIGINT) at step {self.completed + 1}"
         res = ClockResult(status, self.completed + 1, self.n_steps, error, time.perf_counter() - t_run, disc,
-                          cause, failed_node, dict(self.last_done), time.time_ns())
+                          cause, failed_node, dict(self.last_done), time.time_ns(), time.process_time() - cpu_run)
         self._control.publish(control_msg(cmd="stop", **{"from": self.node.name}, **res.as_dict()))
         self._drain()
         return res
