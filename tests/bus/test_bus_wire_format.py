@@ -160,3 +160,24 @@ def test_type_and_name_validation():
     with pytest.raises(ValueError, match="node name"):
         wire.node_token(0, "z", 0, "/", "bad-name")
     assert wire.liveliness_selector(7) == "@ros2_lv/7/**"
+
+
+def test_lockstep_control_messages_match_rosbags():
+    """The packed Clock and Header of the lock step = rosbags' CDR, both ways."""
+    import pytest
+
+    from maglev_sim import msgs
+
+    Header = msgs.msg_class("std_msgs/msg/Header")
+    for t_ns in (0, 1, 999_999_999, 1_000_000_000, 123_456_789_012_345):
+        assert msgs.clock_cdr(t_ns) == msgs.serialize(msgs.clock(t_ns), msgs.CLOCK)
+        assert msgs.clock_stamp_ns(msgs.serialize(msgs.clock(t_ns), msgs.CLOCK)) == t_ns
+        for name in ("", "vehicle_node", "controller_node_12", "ü"):
+            ref = msgs.serialize(Header(stamp=msgs.stamp(t_ns), frame_id=name), "std_msgs/msg/Header")
+            assert msgs.header_cdr(t_ns, name) == ref
+            assert msgs.header_from_cdr(ref) == (t_ns, name)
+            back = msgs.deserialize(msgs.header_cdr(t_ns, name), "std_msgs/msg/Header")
+            assert (msgs.stamp_ns(back.stamp), back.frame_id) == (t_ns, name)
+    for bad in (b"", b"\x00\x01\x00\x00\x01", msgs.clock_cdr(5)[:-1], b"\x00\x01\x00\x00" + bytes(8) + b"\xff\x00\x00\x00"):
+        with pytest.raises(ValueError):
+            msgs.header_from_cdr(bad)

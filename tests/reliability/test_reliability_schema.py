@@ -25,7 +25,7 @@ from maglev_vehicle.topology import parse_topology
 SETTINGS = settings(max_examples=50, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 COUNTS = {"valid_accepted": 0, "invalid_rejected": 0}
 
-# field: (lo, hi, lo_open, integer)
+# field: (lo, hi, lo_open, integer[, hi_open])
 SCENARIO = {
     "speed_kmh": (0.0, 1000.0, True, False), "duration_s": (0.0, 3600.0, True, False),
     "E_factor": (0.0, 10.0, True, False), "payload_factor": (0.0, 1.0, False, False),
@@ -36,7 +36,7 @@ SCENARIO = {
 }
 GUIDEWAY = {
     "span_m": (0.0, 1000.0, True, False), "EI_Nm2": (0.0, 1e15, True, False),
-    "mu_kg_per_m": (0.0, 1e6, True, False), "damping_ratio": (0.0, 1.0, False, False),
+    "mu_kg_per_m": (0.0, 1e6, True, False), "damping_ratio": (0.0, 1.0, False, False, True),
     "E_factor": (0.0, 10.0, True, False), "n_elements": (2, 1000, False, True),
     "train_length_m": (0.0, 10000.0, True, False), "gravity_m_per_s2": (0.0, 100.0, True, False),
 }
@@ -54,18 +54,19 @@ MAGNET_KIND = {
 
 
 def valid_value(spec):
-    lo, hi, lo_open, integer = spec
+    lo, hi, lo_open, integer, hi_open = (*spec, False)[:5]
     if integer:
         return st.integers(int(lo) + (1 if lo_open else 0), int(hi))
-    return st.floats(lo, hi, exclude_min=lo_open, allow_nan=False, allow_infinity=False)
+    return st.floats(lo, hi, exclude_min=lo_open, exclude_max=hi_open, allow_nan=False, allow_infinity=False)
 
 
 def invalid_value(spec):
-    lo, hi, lo_open, integer = spec
+    lo, hi, lo_open, integer, hi_open = (*spec, False)[:5]
     span = max(abs(hi - lo), 1.0)
     below = st.floats(lo - 1e3 * span, lo, exclude_max=not lo_open, allow_nan=False, allow_infinity=False)
-    above = st.floats(hi, hi + 1e3 * span, exclude_min=True, allow_nan=False, allow_infinity=False)
-    out = [below.filter(lambda v: v < lo or (lo_open and v == lo)), above.filter(lambda v: v > hi),
+    above = st.floats(hi, hi + 1e3 * span, exclude_min=not hi_open, allow_nan=False, allow_infinity=False)
+    out = [below.filter(lambda v: v < lo or (lo_open and v == lo)),
+           above.filter(lambda v: v > hi or (hi_open and v == hi)),
            st.sampled_from([math.nan, math.inf, -math.inf, "abc", None, [1.0], True])]
     if integer:
         out.append(st.floats(lo + 0.1, hi - 0.1).filter(lambda v: not float(v).is_integer()))

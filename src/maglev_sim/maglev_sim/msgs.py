@@ -5,6 +5,7 @@ numpy arrays and the messages the nodes exchange.
 """
 from __future__ import annotations
 
+import struct
 from functools import lru_cache
 from typing import Any
 
@@ -76,3 +77,51 @@ def joint_state(t_ns: int, names: list[str], position=None, velocity=None, effor
 
 def clock(t_ns: int):
     return msg_class(CLOCK)(clock=stamp(t_ns))
+
+
+# --------------------------------------------------------------- lock-step control messages
+# The lock step sends a Clock (grants, /clock) and a Header (acknowledgements) every step; these
+# two layouts are short enough to pack directly.  tests/bus checks them byte for byte against
+# rosbags' serializer and deserializer.
+_CDR_LE = b"\x00\x01\x00\x00"
+_TIME_LE, _TIME_BE = struct.Struct("<iI"), struct.Struct(">iI")
+_U32_LE, _U32_BE = struct.Struct("<I"), struct.Struct(">I")
+
+
+def clock_cdr(t_ns: int) -> bytes:
+    """CDR of rosgraph_msgs/Clock at ``t_ns`` (= ``serialize(clock(t_ns), CLOCK)``)."""
+    t_ns = int(t_ns)
+    return _CDR_LE + _TIME_LE.pack(t_ns // 1_000_000_000, t_ns % 1_000_000_000)
+
+
+def header_cdr(t_ns: int, frame_id: str) -> bytes:
+    """CDR of std_msgs/Header (stamp ``t_ns``, ``frame_id``)."""
+    t_ns = int(t_ns)
+    f = frame_id.encode() + b"\0"
+    return _CDR_LE + _TIME_LE.pack(t_ns // 1_000_000_000, t_ns % 1_000_000_000) + _U32_LE.pack(len(f)) + f
+
+
+def _time_of(data: bytes) -> tuple[int, struct.Struct]:
+    if len(data) < 12 or data[0] != 0 or data[1] not in (0, 1):
+        raise ValueError(f"not a CDR message with a leading stamp ({len(data)} bytes)")
+    big = data[1] == 0
+    sec, nsec = (_TIME_BE if big else _TIME_LE).unpack_from(data, 4)
+    if nsec >= 1_000_000_000:
+        raise ValueError(f"nanosec {nsec} out of range [0, 1e9)")
+    return sec * 1_000_000_000 + nsec, (_U32_BE if big else _U32_LE)
+
+
+def clock_stamp_ns(data: bytes) -> int:
+    """Stamp [ns] of a rosgraph_msgs/Clock CDR message; ValueError if malformed."""
+    return _time_of(data)[0]
+
+
+def header_from_cdr(data: bytes) -> tuple[int, str]:
+    """(stamp [ns], frame_id) of a std_msgs/Header CDR message; ValueError if malformed."""
+    t, u32 = _time_of(data)
+    if len(data) < 16:
+        raise ValueError("Header without frame_id")
+    (n,) = u32.unpack_from(data, 12)
+    if n < 1 or 16 + n > len(data) or data[16 + n - 1] != 0:
+        raise ValueError(f"Header frame_id of length {n} does not fit the message")
+    return t, data[16:16 + n - 1].decode()

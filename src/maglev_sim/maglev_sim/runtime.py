@@ -200,10 +200,9 @@ class LockstepNode:
         self._done_pub = self.node.create_publisher(TOPIC_DONE, HEADER, QOS_LOCKSTEP)
         self._ctl_pub = self.node.create_publisher(TOPIC_CONTROL, STRING, QOS_LOCKSTEP)
         self._diag_pub = self.node.create_publisher(TOPIC_DIAGNOSTICS, msgs.DIAGNOSTIC_ARRAY, QOS_DEFAULT)
-        self.node.create_subscription(TOPIC_GRANT, msgs.CLOCK, self._on_grant, QOS_LOCKSTEP)
+        self.node.create_subscription(TOPIC_GRANT, msgs.CLOCK, self._on_grant, QOS_LOCKSTEP, raw=True)
         if hasattr(bus, "watch_nodes"):
             bus.watch_nodes(self._on_node_event)
-        self._Header = msgs.msg_class(HEADER)
         self._ctl_sub_declared = False
 
     def create_publisher(self, topic: str, msg_type: str, qos=QOS_LOCKSTEP) -> "_TimedPublisher":
@@ -247,12 +246,17 @@ class LockstepNode:
     def _consumed(self, topic: str) -> bool:
         return any(topic in ph.inputs for ph in self.phases[: self.phase_idx])
 
-    def _on_grant(self, msg: Any) -> None:
+    def _on_grant(self, data: bytes) -> None:
+        try:
+            k = step_of(msgs.clock_stamp_ns(data), self.h_ns)
+        except (ValueError, ContractViolation) as exc:
+            self.fail("contract", f"step grant rejected: {exc}")
+            return
         self._clock_seen = True
         if self.counters.first_grant_wall_s is None:
             self.counters.first_grant_wall_s = time.perf_counter()
             self.counters.first_grant_cpu_s = time.process_time()
-        self.granted = max(self.granted, step_of(msgs.stamp_ns(msg.clock), self.h_ns))
+        self.granted = max(self.granted, k)
 
     def _on_control(self, msg: Any) -> None:
         cmd = parse_control(msg)
@@ -365,8 +369,7 @@ class LockstepNode:
             self.counters.steps += 1
             if self.diag_every > 0 and self.k % self.diag_every == 0 and self.k < self.n_steps:
                 self.publish_diagnostics()
-            hdr = self._Header(stamp=msgs.stamp(k * self.h_ns), frame_id=self.name)
-            self._done_pub.publish(hdr)
+            self._done_pub.publish_cdr(msgs.header_cdr(k * self.h_ns, self.name))
 
     def publish_diagnostics(self, final: bool = False) -> None:
         """Counters (and ``diag_extra``) on /diagnostics, stamped with the last completed step."""

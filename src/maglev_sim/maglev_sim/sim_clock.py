@@ -124,7 +124,7 @@ class LockstepRecorder(Recorder):
         items = [(topic, self._types[topic], box[topic]) for topic in self.step_topics if topic in box]
         items += self._other.pop(k, [])
         self.record_many(items)
-        self.record(TOPIC_CLOCK, msgs.CLOCK, msgs.serialize(msgs.clock(t), msgs.CLOCK), t)
+        self.record(TOPIC_CLOCK, msgs.CLOCK, msgs.clock_cdr(t), t)
         self.flushed = k
 
     def flush(self, completed: int) -> int:
@@ -196,7 +196,7 @@ class SimClock:
         self.completed = -1
         #: expected nodes never discovered (a discovery timeout)
         self.missing: list[str] = []
-        self.node.create_subscription(TOPIC_DONE, HEADER, self._on_done, QOS_LOCKSTEP)
+        self.node.create_subscription(TOPIC_DONE, HEADER, self._on_done, QOS_LOCKSTEP, raw=True)
         self.node.create_subscription(TOPIC_CONTROL, STRING, self._on_control, QOS_LOCKSTEP)
         self._grant = self.node.create_publisher(TOPIC_GRANT, msgs.CLOCK, QOS_LOCKSTEP)
         self._clock = self.node.create_publisher(TOPIC_CLOCK, msgs.CLOCK, QOS_CLOCK)
@@ -206,12 +206,15 @@ class SimClock:
             bus.watch_nodes(self._on_node_event)
 
     # ------------------------------------------------------------- callbacks
-    def _on_done(self, msg) -> None:
-        name = msg.frame_id
+    def _on_done(self, data: bytes) -> None:
+        try:
+            t_ns, name = msgs.header_from_cdr(data)
+        except ValueError:
+            return  # not an acknowledgement of ours (a tool's message)
         if name not in self.last_done:
             return  # a tool or a node of no concern
         try:
-            k = step_of(msgs.stamp_ns(msg.stamp), self.h_ns)
+            k = step_of(t_ns, self.h_ns)
         except Exception as exc:
             self.violations.append(f"node {name}: bad acknowledgement: {exc}")
             return
@@ -262,7 +265,7 @@ class SimClock:
                             f"in a run; stop the extra {name} process or give it another group", name)
 
     def _publish_grant(self, k: int) -> None:
-        self._grant.publish(msgs.clock(k * self.h_ns))
+        self._grant.publish_cdr(msgs.clock_cdr(k * self.h_ns))
 
     def _check_interrupt(self, where: str) -> None:
         if self.interrupted is not None and (sig := self.interrupted()):
@@ -336,7 +339,7 @@ class SimClock:
                 done = min(min(self.last_done.values()), target)
                 if done > self.completed:
                     for k in range(self.completed + 1, done + 1):
-                        self._clock.publish(msgs.clock(k * self.h_ns))
+                        self._clock.publish_cdr(msgs.clock_cdr(k * self.h_ns))
                     self.completed = done
                     if self.recorder is not None:
                         self.recorder.flush(self.completed)
