@@ -359,11 +359,15 @@ def run_bench(quick: bool, out: Path) -> dict:
     # reference scenario, direct scheduler
     res["reference"] = {"scenario": {"speed_kmh": SPEED_KMH, "guideway": "elastic", "duration_s": ref_s,
                                      "groups": "per-section"}}
-    res["reference"]["direct"] = attempt("direct", direct_rtf, ref_s)
+    # this machine's speed varies with its host's load: each reference figure is the median of
+    # `repeats` runs (their range is reported), and a fixed workload is timed before and after
+    repeats = 1 if quick else 3
+    res["speed_probe_before_ms"] = speed_probe_ms()
+    res["reference"]["direct"] = attempt("direct", _median_of, repeats, lambda: direct_rtf(ref_s))
     res["breakdown"] = attempt("breakdown", _breakdown, 0.3 if quick else 1.0)
-    res["reference"]["mode_single"] = attempt("mode single", lambda: run_child(
+    res["reference"]["mode_single"] = attempt("mode single", _median_of, repeats, lambda: run_child(
         ["launch", json.dumps({"mode": "single", "duration_s": ref_s})], 600))
-    res["reference"]["mode_processes"] = attempt("mode processes", lambda: run_child(
+    res["reference"]["mode_processes"] = attempt("mode processes", _median_of, repeats, lambda: run_child(
         ["launch", json.dumps({"mode": "processes", "duration_s": ref_s})], 900))
     res["zenoh_latency"] = attempt("zenoh latency", zenoh_latency, 300 if quick else 2000)
     lat = res["zenoh_latency"].get("one_way_us_median")
@@ -405,11 +409,37 @@ def run_bench(quick: bool, out: Path) -> dict:
     res["baseline_all_beams"] = [attempt(f"guideway {kind} {L:g} m", run_child, ["guideway", json.dumps(
         {"track_m": L, "kind": kind, "n_steps": gsteps})], 900)
         for L in (1000.0, 2000.0, 5000.0) for kind in ("all_beams", "moving_boundaries")]
+    res["speed_probe_after_ms"] = speed_probe_ms()
     res["bench_wall_s"] = time.perf_counter() - t_start
     out.mkdir(parents=True, exist_ok=True)
     (out / "results.json").write_text(json.dumps(res, indent=1, default=str))
     (out / "README.md").write_text(render_markdown(res))
     return res
+
+
+def speed_probe_ms() -> float:
+    """Wall time [ms] of a fixed mix of Python and small-numpy work (best of 3): the machine's speed now."""
+    a = np.arange(48, dtype=float)
+    best = math.inf
+    for _ in range(3):
+        t0 = time.perf_counter()
+        acc = 0.0
+        for i in range(20000):
+            acc += float(np.add.reduce(a * 1.0001)) + i % 7
+        best = min(best, time.perf_counter() - t0)
+    return best * 1e3
+
+
+def _median_of(n: int, fn) -> dict:
+    """The run with the median RTF of ``n`` runs of ``fn``, with every run's RTF in ``rtf_runs``."""
+    runs = [fn() for _ in range(n)]
+    ok = [r for r in runs if r.get("rtf") is not None]
+    if not ok:
+        return runs[-1]
+    ok.sort(key=lambda r: r["rtf"])
+    med = dict(ok[len(ok) // 2])
+    med["rtf_runs"] = [r.get("rtf") for r in runs]
+    return med
 
 
 def _breakdown(duration_s: float) -> dict:
@@ -444,6 +474,11 @@ def render_markdown(r: dict) -> str:
          f"| CPU | {m['cpu_model']} |", f"| cores | {m['cores']} |", f"| Python | {m['python']} |",
          f"| numpy | {m['numpy']} |", f"| date | {m['date']} |",
          f"| load average at start | {', '.join(f'{x:.2f}' for x in m['load_avg_at_start'])} |", ""]
+    if "speed_probe_before_ms" in r:
+        L += [f"Speed probe (a fixed Python + small-numpy workload, best of 3): {r['speed_probe_before_ms']:.1f} ms "
+              f"before the benchmark, {r.get('speed_probe_after_ms', float('nan')):.1f} ms after. This is a "
+              "virtual machine whose speed follows its host's load: the same run has been measured up to "
+              "±40 % apart within minutes, so compare figures within one run of this script.", ""]
     if m["load_avg_at_start"][0] > (m["cores"] or 1):
         L += [f"**The machine was shared** (load average {m['load_avg_at_start'][0]:.1f} on {m['cores']} cores when "
               "the run started): every wall time below is inflated by the other processes; rerun on an idle "
@@ -451,17 +486,21 @@ def render_markdown(r: dict) -> str:
     L += [
          "## Real-time factor of the reference scenario (600 km/h, elastic, default groups, "
          f"{r['reference']['scenario']['duration_s']:g} s)", "",
-         "| runtime | RTF (sim s / wall s) | target | target met? | run status |", "|---|---|---|---|---|"]
+         "| runtime | RTF (sim s / wall s), median | target | target met? | run status |", "|---|---|---|---|---|"]
     ref = r["reference"]
+    def rng(val):
+        runs = [x for x in val.get("rtf_runs", []) if x is not None]
+        return f" ({min(runs):.3f}–{max(runs):.3f} over {len(runs)} runs)" if len(runs) > 1 else ""
+
     def met(val, target):
         r = val.get("rtf")
         if r is None:
             return "not measured"
         return "yes" if r >= target else f"**no** (×{target / r:.0f} short)"
 
-    L.append(f"| direct scheduler (`run_single`) | {_fmt(ref['direct'].get('rtf'), 3)} | (≥ 10 for single) | {met(ref['direct'], 10)} | {_status(ref['direct'])} |")
-    L.append(f"| `--mode single` (in-process bus) | {_fmt(ref['mode_single'].get('rtf'), 3)} | ≥ 10 | {met(ref['mode_single'], 10)} | {_status(ref['mode_single'])} |")
-    L.append(f"| `--mode processes` (Zenoh) | {_fmt(ref['mode_processes'].get('rtf'), 3)} | ≥ 1 | {met(ref['mode_processes'], 1)} | {_status(ref['mode_processes'])} |")
+    L.append(f"| direct scheduler (`run_single`) | {_fmt(ref['direct'].get('rtf'), 3)}{rng(ref['direct'])} | (≥ 10 for single) | {met(ref['direct'], 10)} | {_status(ref['direct'])} |")
+    L.append(f"| `--mode single` (in-process bus) | {_fmt(ref['mode_single'].get('rtf'), 3)}{rng(ref['mode_single'])} | ≥ 10 | {met(ref['mode_single'], 10)} | {_status(ref['mode_single'])} |")
+    L.append(f"| `--mode processes` (Zenoh) | {_fmt(ref['mode_processes'].get('rtf'), 3)}{rng(ref['mode_processes'])} | ≥ 1 | {met(ref['mode_processes'], 1)} | {_status(ref['mode_processes'])} |")
     bd = r["breakdown"]
     if "us_per_step" in bd:
         u = bd["us_per_step"]
