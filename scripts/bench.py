@@ -168,7 +168,7 @@ def launch_run(mode: str, duration_s: float, groups: str = "per-section") -> dic
             "rtf": sim / res.wall_time_s if res.wall_time_s else None,
             "n_processes": (len(res.processes) + 1) if res.processes else 1,
             "counters": _jsonable(res.counters), "recorded_messages": recorded,
-            "clock_cpu_s": (res.clock or {}).get("cpu_s")}
+            "clock_cpu_s": (res.clock or {}).get("cpu_s"), "record_s": (res.clock or {}).get("record_s")}
 
 
 def _recorded_messages(path) -> int | None:
@@ -529,6 +529,9 @@ def render_markdown(r: dict) -> str:
         for name, c in cnt.items():
             L.append(f"| {name} | {c.get('compute_s', 0) / steps * 1e6:.0f} | {c.get('publish_s', 0) / steps * 1e6:.0f} | "
                      f"{c.get('wait_s', 0) / steps * 1e6:.0f} | {c.get('messages_in', 0) / steps:.1f} |")
+        if run.get("record_s") is not None:
+            L.append(f"| sim_clock's recorder (writing completed steps to MCAP) | {run['record_s'] / steps * 1e6:.0f} "
+                     "| – | – | – |")
         if run.get("recorded_messages"):
             L.append(f"\nRecorded: {run['recorded_messages'] / steps:.1f} messages per step (MCAP statistics); "
                      f"wall time per step {run['wall_s'] / steps * 1e6:.0f} µs.")

@@ -44,6 +44,8 @@ class ClockResult:
     stopped_unix_ns: int = 0
     #: CPU time of the clock's process during the run [s] (all threads: router, recorder)
     cpu_s: float = 0.0
+    #: wall time the recorder spent writing steps to the MCAP file during the run [s]
+    record_s: float = 0.0
 
     @property
     def ok(self) -> bool:
@@ -53,6 +55,7 @@ class ClockResult:
         return {"status": self.status, "completed_steps": self.completed_steps, "n_steps": self.n_steps,
                 "error": self.error, "unstable_cause": self.unstable_cause, "failed_node": self.failed_node,
                 "wall_time_s": self.wall_time_s, "discovery_s": self.discovery_s, "cpu_s": self.cpu_s,
+                "record_s": self.record_s,
                 "last_done": dict(self.per_node_last_step), "stopped_unix_ns": self.stopped_unix_ns}
 
 
@@ -81,6 +84,8 @@ class LockstepRecorder(Recorder):
         self.discarded = 0
         self.duplicates: list[str] = []
         self.diag_from: set[str] = set()
+        #: wall time spent writing completed steps to the MCAP file [s]
+        self.write_s = 0.0
         super().__init__(bus, writer, topics=step_topics + other_topics)
         writer.add_topic(TOPIC_CLOCK, msgs.CLOCK, QOS_CLOCK)
         writer.add_topic(TOPIC_CONTROL, STRING, QOS_LOCKSTEP)
@@ -129,8 +134,10 @@ class LockstepRecorder(Recorder):
 
     def flush(self, completed: int) -> int:
         """Write every complete step up to ``completed`` (in order); returns the last written."""
+        t0 = time.perf_counter()
         while self.flushed < completed and self.step_complete(self.flushed + 1):
             self._write_step(self.flushed + 1)
+        self.write_s += time.perf_counter() - t0
         return self.flushed
 
     def finish(self, completed: int, result: dict | None = None) -> list[str]:
@@ -374,7 +381,8 @@ class SimClock:
         except KeyboardInterrupt:
             status, error = INTERRUPTED, f"interrupted (SIGINT) at step {self.completed + 1}"
         res = ClockResult(status, self.completed + 1, self.n_steps, error, time.perf_counter() - t_run, disc,
-                          cause, failed_node, dict(self.last_done), time.time_ns(), time.process_time() - cpu_run)
+                          cause, failed_node, dict(self.last_done), time.time_ns(), time.process_time() - cpu_run,
+                          self.recorder.write_s if self.recorder is not None else 0.0)
         self._control.publish(control_msg(cmd="stop", **{"from": self.node.name}, **res.as_dict()))
         self._drain()
         return res
