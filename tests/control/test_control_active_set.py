@@ -8,7 +8,7 @@ from maglev_control.active_set import solve_block
 from maglev_control.mpc import MPCGroup
 from maglev_control.params import MPCParams
 
-from control_plant import S_NOM, U_MAX, PointMassMagnets, linear_model
+from control_plant import S_NOM, U_MAX, PointMassMagnets, linear_model, simulate
 
 
 def _random_block(rng, N=12, n_rest=12):
@@ -98,12 +98,7 @@ def test_mpc_with_active_sets_equals_osqp_only():
         pl = PointMassMagnets(n=3)
         pl.set_rest(S_NOM + np.array([2e-3, -1.5e-3, 1e-3]))
         g.reset(pl.gap(), pl.current())
-        u_all = []
-        for _ in range(150):
-            u = g.step(pl.gap(), pl.accel(), pl.current())
-            u_all.append(u)
-            pl.advance(u, p.Ts_s)
-        moves[tries], stats[tries] = np.array(u_all), dict(g.stats)
+        moves[tries], stats[tries] = simulate(g, pl, 150, p.Ts_s)["u"], dict(g.stats)
     diff = np.abs(moves[50] - moves[0]).max()
     print(f"\nmax |u_active_set - u_osqp| = {diff:.2e} V; active-set blocks "
           f"{stats[50]['active_set_solves']}, OSQP blocks {stats[50]['block_solves']} "
@@ -127,12 +122,7 @@ def test_compiled_step_equals_numpy_step():
         pl = PointMassMagnets(n=4)
         pl.set_rest(S_NOM + np.array([2e-3, -1.5e-3, 1e-3, 0.2e-3]))
         g.reset(pl.gap(), pl.current())
-        us = []
-        for _ in range(200):
-            u = g.step(pl.gap(), pl.accel(), pl.current())
-            us.append(u)
-            pl.advance(u, p.Ts_s)
-        out[compiled] = (np.array(us), g.observer.x_filt.copy(), dict(g.stats))
+        out[compiled] = (simulate(g, pl, 200, p.Ts_s)["u"], g.observer.x_filt.copy(), dict(g.stats))
     du = np.abs(out[True][0] - out[False][0]).max()
     dx = np.abs(out[True][1] - out[False][1]).max()
     print(f"\nmax |u_compiled - u_numpy| = {du:.1e} V, final estimate difference {dx:.1e}")

@@ -136,19 +136,10 @@ class Recorder:
 
     def record_cdr(self, topic: str, msg_type: str, data: bytes) -> None:
         """Write a message, its log time taken from its stamp (or the latest sim time if unstamped)."""
-        if is_stamped_first(msg_type):
-            t = stamp_ns_from_cdr(data)
-            if t > self.last_t_ns:
-                self.last_t_ns = t
-        else:
-            t = self.last_t_ns
-        if topic not in self._subs and not self.writer.has_topic(topic):
-            self.writer.add_topic(topic, msg_type, self.qos_for(topic, msg_type))
-        self.writer.write(topic, msg_type, bytes(data), t)
-        self.count += 1
+        Recorder.record_many(self, ((topic, msg_type, data),))
 
     def record_many(self, items) -> None:
-        """:meth:`record_cdr` for ``(topic, msg_type, data)`` items, written as one batch."""
+        """Write ``(topic, msg_type, data)`` items as one batch, each as :meth:`record_cdr` would."""
         batch = []
         for topic, msg_type, data in items:
             if is_stamped_first(msg_type):
