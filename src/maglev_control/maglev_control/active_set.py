@@ -14,8 +14,9 @@ their bounds and each multiplier has the sign of its bound (y >= 0 at an upper, 
 bound), the point satisfies the KKT conditions; for a strictly convex QP it is then the unique
 optimum.  A guess that fails is updated one row at a time: the row with the most wrong-signed
 multiplier leaves W; if there is none, the most violated row joins W at the bound it violates.
-(Moving all offending rows at once, block principal pivoting, cycled on a quarter of the blocks
-at 600 km/h; one row at a time certified all of them within 40 tries.)  Nothing is returned unless certified, so the
+(Moving all offending rows at once, block principal pivoting, left a quarter of the blocks at
+600 km/h uncertified after 4 tries, many of them cycling; one row at a time certified all of them
+within 40.)  Nothing is returned unless certified, so the
 caller's fallback (OSQP) sees every case this cannot settle.
 
 The Schur matrix is factorised by a Cholesky decomposition written out here, because a pivot that
