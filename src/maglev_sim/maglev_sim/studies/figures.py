@@ -73,6 +73,14 @@ class DeflectionTrace:
     complete: bool  # recording reaches the rearmost force leaving the beam
 
 
+def _common_steps(mcap, *states) -> int:
+    """Steps recorded on every one of the joint-state series ``states``; ValueError if none."""
+    k = min(len(st.times) for st in states)
+    if k == 0:
+        raise ValueError(f"{mcap}: no recorded steps")
+    return k
+
+
 def deflection_trace(mcap: str | Path, beam: int = 1) -> DeflectionTrace:
     """Mid-span deflection of global beam ``beam`` over the position of the foremost magnet force.
 
@@ -86,9 +94,7 @@ def deflection_trace(mcap: str | Path, beam: int = 1) -> DeflectionTrace:
     mid = run.joint_state(T.T_MIDSPAN)
     ring = run.joint_state(T.T_RING)
     force = run.joint_state(T.T_FORCE)
-    k = min(len(mid.times), len(ring.times), len(force.times))
-    if k == 0:
-        raise ValueError(f"{mcap}: no recorded steps")
+    k = _common_steps(mcap, mid, ring, force)
     span = _span_from_ring(ring)
     ids = np.rint(ring.position[:k]).astype(np.int64)
     in_ring = ids == beam
@@ -117,7 +123,7 @@ class GapTrace:
     z_rel: np.ndarray  # (K,) z/z_nom
 
 
-def _reference_half_magnets(sc: dict, names: list[str], x_gmu0: np.ndarray, x_front0: float | None):
+def _reference_half_magnets(sc: dict):
     """(refs, s_des) as the run's summary defines them (``metrics.reference_half_magnets``)."""
     from maglev_sim import bringup
     from maglev_sim.metrics import reference_half_magnets
@@ -136,11 +142,9 @@ def gap_traces(mcap: str | Path) -> dict[str, GapTrace]:
     gap = run.joint_state(T.T_GAP_GMU)
     mot = run.joint_state(T.T_MOTION_GMU)
     rail = run.joint_state(T.T_RAIL_GMU)
-    k = min(len(gap.times), len(mot.times), len(rail.times))
-    if k == 0:
-        raise ValueError(f"{mcap}: no recorded steps")
+    k = _common_steps(mcap, gap, mot, rail)
     span = _span_from_ring(run.joint_state(T.T_RING))
-    refs, s_des = _reference_half_magnets(sc, list(gap.names), rail.velocity[0], None)
+    refs, s_des = _reference_half_magnets(sc)
     out = {}
     for pos in POSITIONS:
         i = refs[pos]
@@ -180,10 +184,10 @@ def _plt():
     return plt
 
 
-def _save(fig, out: str | Path) -> Path:
+def _save(fig, out: str | Path, dpi: int = 90) -> Path:
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=90)
+    fig.savefig(out, dpi=dpi)
     _plt().close(fig)
     return out
 

@@ -134,10 +134,9 @@ def steady_state(rows: list[SpanRow], key: str = "rear", tol: float = 0.01) -> d
 
 
 def plot(rows: list[SpanRow], info: dict, out: str | Path) -> Path:
-    import matplotlib
+    from .figures import _plt, _save
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = _plt()
 
     span = [r.span for r in rows]
     fig, ax = plt.subplots(3, 1, figsize=(8, 6.5), sharex=True)
@@ -154,10 +153,7 @@ def plot(rows: list[SpanRow], info: dict, out: str | Path) -> Path:
         a_.grid(alpha=0.3)
     fig.suptitle(f"Long run: {info['distance_m'] / 1e3:g} km at {info['speed_kmh']:g} km/h (E/E0 = {info['E_factor']:g})")
     fig.tight_layout()
-    out = Path(out)
-    fig.savefig(out, dpi=80)
-    plt.close(fig)
-    return out
+    return _save(fig, out, dpi=80)
 
 
 def main(argv=None) -> int:

@@ -102,11 +102,9 @@ def check_rows(rows: list[dict], metric: str = "dz_rear_mm", n_max: int = 6) -> 
 
 def plot_check(rows: list[dict], out, E_factor: float = 1.0, n_max: int = 4):
     """Δz at rear/middle/front and the largest mid-span deflection over speed, with v_n = f1 L / n dashed."""
-    import matplotlib
+    from .figures import _plt, _save
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from pathlib import Path
+    plt = _plt()
 
     sel = sorted((r for r in rows if float(r["E_factor"]) == E_factor and r.get("stable")), key=lambda r: r["speed_kmh"])
     if not sel:
@@ -128,7 +126,4 @@ def plot_check(rows: list[dict], out, E_factor: float = 1.0, n_max: int = 4):
     ax[1].set_ylabel(r"max mid-span deflection [mm]")
     fig.suptitle(f"Span-passing resonance check, E/E0 = {E_factor:g}: f1 = {f1:.3f} Hz, dashed v_n = f1 L / n")
     fig.tight_layout()
-    out = Path(out)
-    fig.savefig(out, dpi=80)
-    plt.close(fig)
-    return out
+    return _save(fig, out, dpi=80)
