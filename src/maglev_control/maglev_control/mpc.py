@@ -320,8 +320,32 @@ class MPCGroup:
         (n,) absolute coil voltages [V] to apply over the next Ts (ZOH), within [-u_max, u_max].
         """
         t0 = time.perf_counter()
-        if self.compiled:
-            return self._step_compiled(s_meas, a_meas, i_meas, t0)
+        pre = self._pre_compiled if self.compiled else self._pre_numpy
+        e0, u_s, V_star, lo, hi, z, feasible = pre(s_meas, a_meas, i_meas)
+        if self.params.qp_mode == "auto" and feasible.all():
+            V = V_star
+            self.stats["unconstrained_steps"] += 1
+        else:
+            V = self._solve_qp(e0, lo, hi, V_star, z, feasible)
+        u = (self._post_compiled if self.compiled else self._post_numpy)(V[:, 0], u_s)
+        self.last_V = V
+        self.stats["steps"] += 1
+        self.stats["step_time_s"] += time.perf_counter() - t0
+        return u
+
+    # ---------------------------------------------------------------- internals
+    def _forget_solutions(self) -> None:
+        """Drop the previous step's block solutions (warm starts and active-set guesses)."""
+        n, N, nc = self.n, self.N, self.nc
+        self._prev_ok = np.zeros(n, dtype=np.bool_)
+        self._prev_V, self._prev_y = np.zeros((n, N)), np.zeros((n, nc))
+        self._prev_up, self._prev_dn = np.zeros((n, nc), dtype=np.bool_), np.zeros((n, nc), dtype=np.bool_)
+
+    def _pre_numpy(self, s_meas, a_meas, i_meas):
+        """Observer correction, target, LQR sequence V* and the bounds of a sample (numpy reference).
+
+        Returns (e0 (n, 3), u_s (n,), V* (n, N), lo, hi, z = A V* (n, nc), feasible (n,)).
+        """
         m, n = self.model, self.n
         y = np.empty((n, 3 if self.observer.use_acceleration else 2))
         y[:, 0] = np.asarray(s_meas, float) - m.s0
@@ -337,30 +361,18 @@ class MPCGroup:
         lo, hi = self._bounds_from(x_s, u_s, r[:, N:N + nr])
         z = np.concatenate([V_star, r[:, N + nr:]], axis=1)   # Ac V*
         feasible = np.all((z >= lo) & (z <= hi), axis=1)
-        if self.params.qp_mode == "auto" and feasible.all():
-            V = V_star
-            self.stats["unconstrained_steps"] += 1
-        else:
-            V = self._solve_qp(e0, lo, hi, V_star, z, feasible)
-        du = u_s + V[:, 0]
-        u = np.minimum(np.maximum(m.u0 + du, self._neg_u_max), m.u_max)
+        return e0, u_s, V_star, lo, hi, z, feasible
+
+    def _post_numpy(self, V0, u_s) -> np.ndarray:
+        """Applied voltage from the first move ``V0`` (n,) and the observer's time update (numpy reference)."""
+        m = self.model
+        u = np.minimum(np.maximum(m.u0 + (u_s + V0), self._neg_u_max), m.u_max)
         self.observer.predict(u - m.u0)
-        self.last_V = V
-        self.stats["steps"] += 1
-        self.stats["step_time_s"] += time.perf_counter() - t0
         return u
 
-    # ---------------------------------------------------------------- internals
-    def _forget_solutions(self) -> None:
-        """Drop the previous step's block solutions (warm starts and active-set guesses)."""
-        n, N, nc = self.n, self.N, self.nc
-        self._prev_ok = np.zeros(n, dtype=np.bool_)
-        self._prev_V, self._prev_y = np.zeros((n, N)), np.zeros((n, nc))
-        self._prev_up, self._prev_dn = np.zeros((n, nc), dtype=np.bool_), np.zeros((n, nc), dtype=np.bool_)
-
-    def _step_compiled(self, s_meas, a_meas, i_meas, t0) -> np.ndarray:
-        """:meth:`step` with the arithmetic in ``step_pre``/``step_post`` (same formulas)."""
-        m, n, N, ob = self.model, self.n, self.N, self.observer
+    def _pre_compiled(self, s_meas, a_meas, i_meas):
+        """:meth:`_pre_numpy` in one compiled call (``step_pre``, same formulas)."""
+        m, n, ob = self.model, self.n, self.observer
         x_filt, e0, u_s = np.empty((n, NA)), np.empty((n, NX)), np.empty(n)
         lo, hi, z = np.empty((n, self.nc)), np.empty((n, self.nc)), np.empty((n, self.nc))
         feasible = np.empty(n, dtype=np.bool_)
@@ -368,22 +380,17 @@ class MPCGroup:
         i_meas = np.array(i_meas, float)
         a_meas = np.array(a_meas, float) if ob.use_acceleration else s_meas
         r = step_pre(s_meas, a_meas, i_meas, ob.use_acceleration, m.s0, m.i0, ob.x_pred, ob.C, ob.L, self._T_0,
-                     self._T_d, self._W_step, self.c_lo, self.c_hi, m.u0, self._base_rows, self._xs_idx, N,
+                     self._T_d, self._W_step, self.c_lo, self.c_hi, m.u0, self._base_rows, self._xs_idx, self.N,
                      x_filt, e0, u_s, lo, hi, z, feasible)
         ob.x_filt = x_filt
-        V_star = r[:, :N]
-        if self.params.qp_mode == "auto" and feasible.all():
-            V = V_star
-            self.stats["unconstrained_steps"] += 1
-        else:
-            V = self._solve_qp(e0, lo, hi, np.ascontiguousarray(V_star), z, feasible)
-        u = np.empty(n)
-        x_pred = np.empty((n, NA))
-        step_post(np.ascontiguousarray(V[:, 0]), u_s, m.u0, m.u_max, ob.Aa, ob.Ba, x_filt, x_pred, u)
+        return e0, u_s, r[:, :self.N], lo, hi, z, feasible
+
+    def _post_compiled(self, V0, u_s) -> np.ndarray:
+        """:meth:`_post_numpy` in one compiled call (``step_post``)."""
+        m, ob = self.model, self.observer
+        u, x_pred = np.empty(self.n), np.empty((self.n, NA))
+        step_post(np.ascontiguousarray(V0), u_s, m.u0, m.u_max, ob.Aa, ob.Ba, ob.x_filt, x_pred, u)
         ob.x_pred = x_pred
-        self.last_V = V
-        self.stats["steps"] += 1
-        self.stats["step_time_s"] += time.perf_counter() - t0
         return u
 
     def _bounds_from(self, x_s, u_s, free_rest):
@@ -393,18 +400,6 @@ class MPCGroup:
         off[:, :N] = (self.model.u0 + u_s)[:, None]
         for r, (ix, base) in enumerate(zip(self._xs_rest_idx, self._base_abs)):
             off[:, N * (r + 1):N * (r + 2)] = (base + x_s[:, ix])[:, None] + free_rest[:, N * r:N * (r + 1)]
-        return self.c_lo - off, self.c_hi - off
-
-    def _bounds(self, e0, x_s, u_s):
-        """Bounds (n, nc) on Ac V for the current state: absolute bounds minus the free response."""
-        m, N = self.model, self.N
-        free_i = np.einsum("nki,ni->nk", self.qp.Phi[:, :, IDX_CURRENT, :], e0)
-        off = [np.broadcast_to((m.u0 + u_s)[:, None], (self.n, N)),
-               (m.i0 + x_s[:, IDX_CURRENT])[:, None] + free_i]
-        if self.params.gap_window_enable:
-            free_s = np.einsum("nki,ni->nk", self.qp.Phi[:, :, IDX_GAP, :], e0)
-            off.append((m.s0 + x_s[:, IDX_GAP])[:, None] + free_s)
-        off = np.concatenate(off, axis=1)
         return self.c_lo - off, self.c_hi - off
 
     def _refine(self, s, res):
