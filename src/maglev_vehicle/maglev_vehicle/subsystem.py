@@ -92,16 +92,15 @@ class VehicleSubsystem:
         if self.compiled:
             from . import kernels
             self._kn = kernels
-            self._kd = kernels.MagnetKernelData.from_model(magnets)
+            kd = kernels.MagnetKernelData.from_model(magnets)
             self._mech_arrays = kernels.MechanicsKernelData.from_mechanics(mech).args()
-            self._no_ext = np.empty((0, 0))
+            # the kernels' trailing arguments after acc_ext: chopper limit (< 0: none) and magnets
+            self._magnet_args = (-1.0 if self.i_max is None else self.i_max, kd.per_magnet, kd.scalars,
+                                 kd.saturation, kd.eddy)
             # load (or compile) the kernels now rather than in the first step
-            self._compiled_rhs(0.0, self.q, self.qd, self.phi, self.u_prev, np.zeros(mech.n_hm),
-                               np.zeros(mech.n_hm), self.u_prev)
-            kd = self._kd
-            kernels.rk4(np.concatenate((self.q, self.qd, self.phi)), self.u_prev.copy(), np.zeros(mech.n_hm),
-                        np.zeros(mech.n_hm), 0.0, 1, self.s_des, *self._mech_arrays, self._no_ext,
-                        self._i_max_arg(), kd.per_magnet, kd.scalars, kd.saturation, kd.eddy)
+            zero = np.zeros(mech.n_hm)
+            self._compiled_rhs(0.0, self.q, self.qd, self.phi, self.u_prev, zero, zero, self.u_prev)
+            self._compiled_rk4(np.concatenate((self.q, self.qd, self.phi)), self.u_prev, zero, zero, 0.0, 0.0)
 
     # ------------------------------------------------------------------ helpers
     def _section_load_vectors(self, section_loads):
@@ -139,28 +138,31 @@ class VehicleSubsystem:
         qdd, phid, F, s, sd, _ = self._rhs(t, q, qd, phi, u, w_fap, wdot_fap)
         return qd, qdd, phid, F, s, sd
 
-    def _i_max_arg(self) -> float:
-        return -1.0 if self.i_max is None else self.i_max
-
-    def _acc_ext(self, t: float) -> np.ndarray:
+    def _acc_ext(self, t: float, full: bool = False) -> np.ndarray:
+        """External acceleration M⁻¹ f_ext(t) (n_dof,); without loads at t: empty (``full``: zeros)."""
         fe = self._f_ext(t) if self._loads else None
-        return np.empty(0) if fe is None else self.mech.solve_mass(fe)
-
-    def _acc_ext_full(self, t: float) -> np.ndarray:
-        fe = self._f_ext(t)
-        return np.zeros(self.mech.n_dof) if fe is None else self.mech.solve_mass(fe)
+        if fe is None:
+            return np.zeros(self.mech.n_dof) if full else np.empty(0)
+        return self.mech.solve_mass(fe)
 
     def _compiled_rhs(self, t, q, qd, phi, u, w_fap, wdot_fap, u_current=None):
         """:meth:`_rhs` through ``kernels.rhs``."""
         n_hm, n = self.mech.n_hm, self.mech.n_dof
         qdd, phid, F, s, sd = np.empty(n), np.empty(n_hm), np.empty(n_hm), np.empty(n_hm), np.empty(n_hm)
         cur = np.empty(n_hm) if u_current is not None else np.empty(0)
-        kd = self._kd
         self._kn.rhs(np.concatenate((q, qd)), np.array(phi, float), np.array(u, float), np.array(w_fap, float),
-                     np.array(wdot_fap, float), self.s_des, *self._mech_arrays,
-                     self._acc_ext(t), self._i_max_arg(), kd.per_magnet, kd.scalars, kd.saturation, kd.eddy,
+                     np.array(wdot_fap, float), self.s_des, *self._mech_arrays, self._acc_ext(t), *self._magnet_args,
                      np.empty(0) if u_current is None else np.array(u_current, float), qdd, phid, F, s, sd, cur)
         return qdd, phid, F, s, sd, (cur if u_current is not None else None)
+
+    def _compiled_rk4(self, y, u, w0, wdot, t0, dt):
+        """``substeps`` RK4 steps of y = [q, q', Φ] through ``kernels.rk4`` (the numpy loop: :meth:`advance`)."""
+        acc = np.empty((0, 0))
+        if self._loads:   # external accelerations at the stage times t, t + dt/2, t + dt of each substep
+            acc = np.array([self._acc_ext(t0 + (j + c) * dt, full=True)
+                            for j in range(self.substeps) for c in (0.0, 0.5, 1.0)])
+        return self._kn.rk4(y, np.array(u, float), np.array(w0, float), np.array(wdot, float), dt, self.substeps,
+                            self.s_des, *self._mech_arrays, acc, *self._magnet_args)
 
     def _rhs(self, t, q, qd, phi, u, w_fap, wdot_fap, u_current=None):
         """(q̈, Φ̇, F, s, ṡ, i): one fused magnet evaluation (:meth:`MagnetModel.evaluate`);
@@ -217,23 +219,25 @@ class VehicleSubsystem:
     def advance(self, k: int, voltages: np.ndarray) -> None:
         if k != self.k or self._rail_k is None:
             raise RuntimeError(f"vehicle: advance for step {k} at step {self.k} (output first)")
-        u = np.array(voltages, dtype=float)   # a writeable copy (one compiled signature)
+        u = np.array(voltages, dtype=float)
         w0, wdot = self._rail_k
         t0 = k * self.h
         dt = self.h / self.substeps
         n = self.mech.n_dof
         y = np.concatenate((self.q, self.qd, self.phi))
         if self.compiled:
-            acc = self._no_ext
-            if self._loads:
-                acc = np.array([self._acc_ext_full(t0 + (j + c) * dt)
-                                for j in range(self.substeps) for c in (0.0, 0.5, 1.0)])
-            kd = self._kd
-            y = self._kn.rk4(y, u, np.array(w0, float), np.array(wdot, float), dt, self.substeps, self.s_des,
-                             *self._mech_arrays, acc, self._i_max_arg(), kd.per_magnet, kd.scalars,
-                             kd.saturation, kd.eddy)
+            y = self._compiled_rk4(y, u, w0, wdot, t0, dt)
+        else:
+            y = self._numpy_rk4(y, u, w0, wdot, t0, dt)
+        self.q, self.qd, self.phi = y[:n].copy(), y[n:2 * n].copy(), y[2 * n:].copy()
+        self.u_prev = u.copy()
+        self._rail_k = None
+        self.k += 1
+
+    def _numpy_rk4(self, y, u, w0, wdot, t0, dt):
+        """The reference of :meth:`_compiled_rk4`: ``substeps`` RK4 steps with the numpy right-hand side."""
         f = self._rhs_stacked
-        for j in range(0 if self.compiled else self.substeps):
+        for j in range(self.substeps):
             ta = t0 + j * dt
             # rail extrapolated linearly from t_k: the coupling's only approximation here
             wa = w0 + wdot * (ta - t0)
@@ -244,7 +248,4 @@ class VehicleSubsystem:
             k3 = f(ta + 0.5 * dt, y + 0.5 * dt * k2, u, wm, wdot)
             k4 = f(ta + dt, y + dt * k3, u, wb, wdot)
             y = y + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-        self.q, self.qd, self.phi = y[:n].copy(), y[n:2 * n].copy(), y[2 * n:].copy()
-        self.u_prev = u.copy()
-        self._rail_k = None
-        self.k += 1
+        return y
