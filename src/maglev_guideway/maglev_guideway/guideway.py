@@ -191,6 +191,11 @@ class Guideway:
         xl = np.clip(x - b * self.L, 0.0, self.L)
         return slot, xl, inside
 
+    def _reject_position(self, x: np.ndarray, bad: int, name: str) -> None:
+        """Raise the ValueError for position ``x[bad]`` that a kernel found off the ring (as worded by _locate)."""
+        self._locate(x, name, allow_ahead=False)
+        raise ValueError(f"{name}: position {x[bad]!r} m is not on a beam of the ring")
+
     # ------------------------------------------------------------- observation
     def rail(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Guideway deflection, slope and rate at global positions, eq. (2)-(3).
@@ -267,9 +272,8 @@ class Guideway:
         out = np.zeros((self.n_beams, self.beam.n_nodes, 2))
         bad = _nodal_loads_kernel(x, F, self._b_lo, self._slot_by_offset, self.L, self.beam.le,
                                   self.beam.n_elements, out)
-        if bad >= 0:   # let _locate word the error for this position
-            self._locate(x, "x", allow_ahead=False)
-            raise ValueError(f"x: position {x[bad]!r} m is not on a beam of the ring")
+        if bad >= 0:
+            self._reject_position(x, bad, "x")
         return out
 
     def nodal_loads_numpy(self, x: np.ndarray, F: np.ndarray) -> np.ndarray:
@@ -335,9 +339,8 @@ class Guideway:
         x01 = np.concatenate([x0, x1])
         bad = _step_kernel(x01, F, self._b_lo, self._slot_by_offset, self.L, self.beam.le, self.beam.n_elements,
                            self.beam._mode_poly, Ad, B0, B1, self.q, self.qd)
-        if bad >= 0:   # nothing was changed: raise the error _locate words for this position
-            self._locate(x01, "x0/x1", allow_ahead=False)
-            raise ValueError(f"x0/x1: position {x01[bad]!r} m is not on a beam of the ring")
+        if bad >= 0:   # nothing was changed
+            self._reject_position(x01, bad, "x0/x1")
 
     def modal_step_loads_numpy(self, x0: np.ndarray, x1: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Modal loads (n_beams, n_modes) [N] at step start and end, numpy reference of :meth:`step`."""
