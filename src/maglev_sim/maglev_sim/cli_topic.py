@@ -7,7 +7,6 @@ as Zenoh clients and never embed a router.
 """
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import math
 import os
