@@ -3,6 +3,7 @@ tests/conftest.py)."""
 from __future__ import annotations
 
 import socket
+import subprocess
 import time
 from pathlib import Path
 
@@ -44,3 +45,24 @@ def wait_for(pred, timeout_s: float, what: str, interval: float = 0.05):
             return v
         time.sleep(interval)
     raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
+
+
+def recorded_steps(path: Path) -> int:
+    """Steps of /vehicle/air_gap_gmu in a (possibly still open) MCAP file; 0 if unreadable."""
+    from maglev_sim import topics as T
+    from maglev_sim.recording.reader import read_run
+
+    try:
+        r = read_run(path, topics={T.T_GAP_GMU})
+    except Exception:
+        return 0
+    return len(r[T.T_GAP_GMU]) if T.T_GAP_GMU in r.topics else 0
+
+
+def wait_progress(p: subprocess.Popen, mcap: Path, steps: int = 30, timeout_s: float = 90.0) -> int:
+    def ok():
+        if p.poll() is not None:
+            raise AssertionError(f"maglev run ended early (rc {p.returncode}): {p.stderr.read()[-3000:]}")
+        return recorded_steps(mcap) >= steps
+    wait_for(ok, timeout_s, f"{steps} recorded steps", interval=0.2)
+    return recorded_steps(mcap)

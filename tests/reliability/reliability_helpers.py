@@ -6,13 +6,11 @@ Named uniquely (not conftest.py) so that it can be imported next to tests/runtim
 from __future__ import annotations
 
 import os
-import socket
 import subprocess
 import sys
-import time
 from pathlib import Path
 
-from proc_util import children, free_port, pid_alive, wait_for  # noqa: F401
+from proc_util import children, free_port, pid_alive, recorded_steps, wait_for, wait_progress  # noqa: F401
 
 import numpy as np
 import yaml
@@ -46,27 +44,6 @@ def start(cmd: list[str]) -> subprocess.Popen:
 
 def run(cmd: list[str], timeout: float = 120) -> subprocess.CompletedProcess:
     return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=REPO, env=ENV)
-
-
-def recorded_steps(path: Path) -> int:
-    """Steps of /vehicle/air_gap_gmu in a (possibly still open) MCAP file; 0 if unreadable."""
-    from maglev_sim import topics as T
-    from maglev_sim.recording.reader import read_run
-
-    try:
-        r = read_run(path, topics={T.T_GAP_GMU})
-    except Exception:
-        return 0
-    return len(r[T.T_GAP_GMU]) if T.T_GAP_GMU in r.topics else 0
-
-
-def wait_progress(p: subprocess.Popen, mcap: Path, steps: int = 30, timeout_s: float = 90.0) -> int:
-    def ok():
-        if p.poll() is not None:
-            raise AssertionError(f"maglev run ended early (rc {p.returncode}): {p.stderr.read()[-3000:]}")
-        return recorded_steps(mcap) >= steps
-    wait_for(ok, timeout_s, f"{steps} recorded steps", interval=0.2)
-    return recorded_steps(mcap)
 
 
 def assert_step_prefix(path: Path, n_groups: int = 3, complete: bool = True) -> int:

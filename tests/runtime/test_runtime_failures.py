@@ -13,6 +13,7 @@ import pytest
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
+from proc_util import recorded_steps, wait_progress
 from runtime_util import REPO, children, maglev_cmd, pid_alive, wait_for, write_scenario
 from maglev_sim import launch, topics as T
 from maglev_sim.recording.reader import read_run
@@ -27,22 +28,6 @@ def _start(tmp_path, mode, *extra):
     p = subprocess.Popen(maglev_cmd(cfg, out, mode, *extra), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                          text=True, cwd=REPO, env=dict(os.environ, PYTHONUNBUFFERED="1"))
     return p, out
-
-
-def _recorded_steps(path) -> int:
-    try:
-        run = read_run(path, topics={T.T_GAP_GMU})
-    except Exception:
-        return 0
-    return len(run[T.T_GAP_GMU]) if T.T_GAP_GMU in run.topics else 0
-
-
-def _wait_progress(p, out, steps=30, timeout_s=60.0):
-    def ok():
-        if p.poll() is not None:
-            raise AssertionError(f"maglev run ended early (rc {p.returncode}): {p.stderr.read()[-3000:]}")
-        return _recorded_steps(out / "run.mcap") >= steps
-    wait_for(ok, timeout_s, f"{steps} recorded steps", interval=0.2)
 
 
 def _assert_prefix(path, k):
@@ -60,10 +45,10 @@ def _assert_prefix(path, k):
 def test_sigkill_of_a_controller_stops_the_run_naming_it(tmp_path, router_endpoint):
     p, out = _start(tmp_path, "processes", "--zenoh-router", router_endpoint)
     try:
-        _wait_progress(p, out)
+        wait_progress(p, out / "run.mcap", timeout_s=60.0)
         ctl = [pid for pid, cmd in children(p.pid).items() if "controller_node" in cmd and "--group 1" in cmd]
         assert len(ctl) == 1, children(p.pid)
-        seen = _recorded_steps(out / "run.mcap")
+        seen = recorded_steps(out / "run.mcap")
         t_kill = time.time_ns()
         os.kill(ctl[0], signal.SIGKILL)
         _, err = p.communicate(timeout=60)
@@ -90,7 +75,7 @@ def test_signal_to_maglev_run_stops_everything_and_closes_the_mcap(tmp_path, rou
     extra = ("--zenoh-router", router_endpoint) if mode == "processes" else ()
     p, out = _start(tmp_path, mode, *extra)
     try:
-        _wait_progress(p, out)
+        wait_progress(p, out / "run.mcap", timeout_s=60.0)
         kids = children(p.pid)
         p.send_signal(sig)
         _, err = p.communicate(timeout=60)
