@@ -34,6 +34,7 @@ setup(
         "numpy>=1.26,<3",
         "scipy>=1.11,<2",
         "numba>=0.61,<0.69",
+        "PyYAML>=6.0,<7",
     ],
     extras_require={"test": ["pytest"]},
     zip_safe=True,

@@ -13,6 +13,9 @@ import pytest
 from runtime_util import STABLE, UNSTABLE, run_maglev, write_scenario
 
 from maglev_app.results import comparable
+from maglev_cosim.scenario import Scenario
+from maglev_guideway.irregularity import RailGeometry
+from maglev_guideway.state import GuidewayState
 from maglev_interfaces import topics as T
 from maglev_nodes.sim_clock_node import step_topics
 from maglev_runtime.recording.reader import read_run
@@ -45,8 +48,9 @@ def unstable_runs(tmp_path_factory):
     return _runs(tmp_path_factory, UNSTABLE, "unstable")
 
 
-#: the stable scenario with a computation delay of two steps (the default is one) and noisy,
-#: quantised gap sensors (seeded)
+#: the stable scenario with a computation delay of two steps (the default is one), noisy,
+#: quantised gap sensors (seeded) and the packaged irregular guideway (the front starts on beam 1,
+#: past the irregularity's fade-in)
 DELAYED = {
     **STABLE,
     "control_delay_steps": 2,
@@ -54,6 +58,8 @@ DELAYED = {
     "gap_sensor_quantum_m": 1e-5,
     "acc_sensor_noise_m_s2": 0.05,
     "sensor_seed": 7,
+    "irregularity": "tve",
+    "x_front_start_m": 30.0,
 }
 
 
@@ -210,7 +216,29 @@ def test_delayed_run_processes_equals_single_equals_direct(delayed_runs, stable_
     assert not np.array_equal(d["gap_gmu_m"], d1["gap_gmu_m"])
     # the first two steps apply the equilibrium voltage, the same in both runs
     np.testing.assert_array_equal(d["voltage_v"][:1], d1["voltage_v"][:1])
+    _assert_rail_is_elastic_plus_geometry(run, sa)
     print(f"\ndelayed run (2 steps): {n} steps, max rel gap error {sa['max_rel_gap_error']}")
+
+
+def _assert_rail_is_elastic_plus_geometry(run, summary):
+    """The recorded rail under the GMUs is the ring's elastic deflection (eq. 3) plus the built
+    geometry of the scenario's irregularity (identical in every mode: the run's recorded fields
+    rebuild it).
+    """
+    sc = Scenario.from_record(summary["scenario"], source="summary")
+    geom = RailGeometry(sc.irregularity, 24.768)
+    ring, nodal, rail = (run.joint_state(t) for t in (T.T_RING, T.T_NODAL, T.T_RAIL_GMU))
+    worst = 0.0
+    for k in range(0, len(rail.position), 17):
+        ids = ring.position[k].astype(np.int64)
+        nod = nodal.position[k].reshape(len(ids), -1, 2)
+        vel = nodal.velocity[k].reshape(len(ids), -1, 2)
+        st = GuidewayState(ids, 24.768, nod.shape[1] - 1, np.concatenate([nod, vel], axis=2))
+        x = rail.velocity[k]
+        want = st.rail_at(x)[0] + geom.rail_at(x)[0]
+        np.testing.assert_allclose(rail.position[k], want, rtol=0, atol=1e-15)
+        worst = max(worst, float(np.abs(geom.rail_at(x)[0]).max()))
+    assert worst > 1e-4, f"the irregularity under the GMUs is only {worst} m"
 
 
 def test_a_delay_that_is_not_whole_controller_samples_is_refused_before_start(tmp_path):

@@ -9,8 +9,10 @@ import pytest
 
 from maglev_app.foxglove import scene as S
 from maglev_app.foxglove.scene_msgs import scene_update
+from maglev_app.foxglove.sources import scene_model
 from maglev_cosim.bringup import build_vehicle
 from maglev_cosim.scenario import Scenario
+from maglev_guideway.irregularity import load_profile
 from maglev_guideway.state import GuidewayState
 from maglev_interfaces import msgs
 from maglev_interfaces import topics as T
@@ -185,6 +187,26 @@ def test_a_frame_decodes_from_the_topics_cdr(geom):
     np.testing.assert_array_equal(fr.z_fap_m, z)
     with pytest.raises(ValueError, match="lacks"):
         S.frame_from_cdr({T.T_NODAL: b""})
+
+
+def test_the_scene_draws_the_rail_with_the_runs_built_geometry(geom, tmp_path):
+    """A run with an irregularity: the scene model of its scenario carries the geometry, the
+    decoded rail adds it, and the magnets' gaps are measured from that rail.
+    """
+    cfg = tmp_path / "scenario.yaml"
+    cfg.write_text("irregularity: tve\n")
+    model = scene_model(cfg)
+    assert model.rail_geometry is not None and model.rail_geometry.irr == load_profile("tve")
+    assert scene_model(None).rail_geometry is None
+    rail = cubic_ring([8, 9, 10, 11, 12, 13])
+    q = np.append(np.zeros(76), 250.0)
+    z = np.full(48, 0.012)
+    fr = S.frame_from_cdr(_messages(0, rail, q, z), geometry=model.rail_geometry)
+    x = 250.0 + geom.fap_x_m
+    s, _rel = S.magnet_gaps(geom, fr)
+    want = 0.012 - rail.rail_at(x)[0] - model.rail_geometry.rail_at(x)[0]
+    np.testing.assert_allclose(s, want, atol=1e-15)
+    assert np.abs(model.rail_geometry.rail_at(x)[0]).max() > 1e-4
 
 
 def test_scene_update_carries_every_entity_and_primitive(geom):

@@ -23,6 +23,7 @@ from maglev_control.subsystem import delay_samples
 from maglev_cosim.scenario import Scenario
 from maglev_guideway.beam import Beam
 from maglev_guideway.guideway import Guideway
+from maglev_guideway.irregularity import RailGeometry
 from maglev_guideway.params import RAW_KEYS, GuidewayParams
 from maglev_guideway.params import read_params as read_guideway_params
 from maglev_interfaces.lockstep import h_ns_of
@@ -74,6 +75,8 @@ class RunModels:
     magnets: MagnetModel
     mpc_params: MPCParams
     groups: list[np.ndarray]
+    #: the rail's built shape (the scenario's irregularity), None: plane beams
+    rail_geometry: RailGeometry | None = None
 
     @property
     def h_s(self) -> float:
@@ -343,7 +346,14 @@ def build_models(sc: Scenario) -> RunModels:
                 f"{src}: field 'section_loads[].section' = {ld.section} is out of range "
                 f"[0, {mech.n_sections - 1}]"
             )
-    models = RunModels(sc, shape_of(sc, mpc, len(groups)), beam, gw, mech, magnets, mpc, groups)
+    geometry = (
+        RailGeometry(sc.irregularity, beam.params.span_m)
+        if sc.irregularity is not None and not sc.irregularity.is_plane
+        else None
+    )
+    models = RunModels(
+        sc, shape_of(sc, mpc, len(groups)), beam, gw, mech, magnets, mpc, groups, geometry
+    )
     control_delay_samples(models)  # a whole number of controller samples
     return models
 

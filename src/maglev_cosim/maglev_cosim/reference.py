@@ -23,6 +23,7 @@ from maglev_cosim.roles import build_roles
 from maglev_cosim.scenario import Scenario
 from maglev_cosim.scheduler import SERIES_KEYS, PlanRunner, RunResult
 from maglev_guideway.guideway import Guideway
+from maglev_guideway.irregularity import RailGeometry
 from maglev_interfaces.lockstep import PhysicalFailure
 from maglev_vehicle.subsystem import VehicleSubsystem
 
@@ -33,8 +34,10 @@ _ADVANCE = frozenset(p.key for p in STEP_PLAN if p.name == "advance")
 class _CoupledPlant:
     """Right-hand side of the coupled ODE y = [q, q̇, Φ, q_beams, q̇_beams]."""
 
-    def __init__(self, vsub: VehicleSubsystem, gw: Guideway, rigid: bool) -> None:
-        self.vsub, self.gw, self.rigid = vsub, gw, rigid
+    def __init__(
+        self, vsub: VehicleSubsystem, gw: Guideway, rigid: bool, geometry: RailGeometry | None
+    ) -> None:
+        self.vsub, self.gw, self.rigid, self.geometry = vsub, gw, rigid, geometry
         self.mech = vsub.mech
         self.nb, self.nm = np.shape(gw.q)
         self.omega = np.asarray(gw.beam.omega, dtype=float)
@@ -80,6 +83,9 @@ class _CoupledPlant:
                 np.einsum("mn,mn->m", shp, gqd[s])
                 + self.vsub.v * np.einsum("mn,mn->m", slope, gq[s])
             ) * on
+        if self.geometry is not None:  # the built shape: static, seen at the train speed
+            g, gx = self.geometry.rail_at(x)
+            w, wdot = w + g, wdot + self.vsub.v * gx
         dq, dqd, dphi, F, _, _ = self.vsub.derivatives(t, q, qd, phi, u, w, wdot)
         gdd = np.zeros((self.nb, self.nm))
         if not self.rigid:
@@ -96,7 +102,7 @@ def run_reference(
     roles = build_roles(sc)
     m, vrole, grole = roles.models, roles.vehicle, roles.guideway
     vsub, gsub, gw = vrole.sub, grole.sub, m.guideway
-    plant = _CoupledPlant(vsub, gw, sc.guideway == "rigid")
+    plant = _CoupledPlant(vsub, gw, sc.guideway == "rigid", m.rail_geometry)
     runner = PlanRunner(roles)
     series = {key: [] for key in SERIES_KEYS}
     done, cause = m.n_steps, None

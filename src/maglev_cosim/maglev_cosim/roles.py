@@ -54,6 +54,7 @@ class GuidewayRole:
             models.h_s,
             rigid=(sc.guideway == "rigid"),
             rigid_before_m=0.0 if sc.approach == "rigid" else None,
+            geometry=models.rail_geometry,
         )
         #: (ring beam ids, mid-span deflections [m], their rates [m/s]) at the last output's t_k
         self.midspan: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None

@@ -17,6 +17,8 @@ from typing import Any
 
 import yaml
 
+from maglev_guideway.irregularity import Irregularity, load_profile
+
 #: the packaged scenario files of the paper's cases (``paper_v<speed>.yaml``)
 SCENARIO_DIR = Path(__file__).resolve().parent / "config" / "scenarios"
 GUIDEWAY_KINDS = ("elastic", "rigid")
@@ -122,6 +124,19 @@ def scenario_fields(raw: Any, source: str | Path) -> dict[str, Any]:
     return dict(fields)
 
 
+def irregularity_of(source: str, value: Any) -> Irregularity | None:
+    """The scenario's ``irregularity``: none, a mapping of its fields, or a profile file or
+    packaged profile name (read now, so a run's record holds the fields themselves).
+    """
+    if value is None or isinstance(value, Irregularity):
+        return value
+    if isinstance(value, str) and value.strip().lower() in ("", "none", "off"):
+        return None
+    if isinstance(value, (str, Path)):
+        return load_profile(value)
+    return Irregularity.from_mapping(value, source=f"{source}: field 'irregularity'")
+
+
 def _as_file_tuple(value: Any) -> Any:
     """A params field's value as a tuple of file names: ``None`` and ``[]`` are none, a string
     is one file, a list several; anything else is left for the validation to refuse.
@@ -208,6 +223,10 @@ class Scenario:
     #: undeflected elastic beams, which then sag under it: a drop-load transient)
     approach: str = "rigid"
     section_loads: tuple[SectionLoadStep, ...] = ()
+    #: the rail's built geometry (unevenness, settlements, offsets, camber, thermal bow;
+    #: maglev_guideway.irregularity): a mapping of its fields, a profile file or packaged
+    #: profile name (read when the scenario is), or none (the paper's plane beams)
+    irregularity: Irregularity | None = None
     #: safe gap window; leaving it marks the run unstable
     gap_safe_min_m: float = 0.003
     gap_safe_max_m: float = 0.020
@@ -266,6 +285,8 @@ class Scenario:
         kwargs = dict(data)
         if "section_loads" in kwargs:
             kwargs["section_loads"] = _section_loads(source, kwargs["section_loads"])
+        if "irregularity" in kwargs:
+            kwargs["irregularity"] = irregularity_of(source, kwargs["irregularity"])
         if isinstance(kwargs.get("groups"), list):
             # explicit groups: a list of half-magnet index lists (coverage is checked against the
             # vehicle)
@@ -301,6 +322,13 @@ class Scenario:
         self._validate_groups()
         for i, ld in enumerate(self.section_loads):
             _check_section_load(self.source, i, ld)
+        if self.irregularity is not None:
+            if not isinstance(self.irregularity, Irregularity):
+                raise ValueError(
+                    f"{self.source}: field 'irregularity' = {self.irregularity!r} must be none, "
+                    "a mapping of irregularity fields or a profile file"
+                )
+            self.irregularity.validate(f"{self.source}: field 'irregularity'")
 
     def _validate_relations(self) -> None:
         src = self.source
@@ -451,6 +479,19 @@ class Scenario:
         d = dict(fields)
         d.pop("source", None)
         return cls.from_dict(d, source=source)
+
+    def with_irregularity_seed(self, seed: int | None) -> "Scenario":
+        """The scenario with its irregularity's seed replaced (None: unchanged); ValueError when
+        it has no irregularity or the seed is out of range.
+        """
+        if seed is None:
+            return self
+        if self.irregularity is None:
+            raise ValueError(
+                "--irregularity-seed: the scenario has no irregularity (give --irregularity "
+                "FILE|NAME or the scenario field 'irregularity')"
+            )
+        return self.replace(irregularity=dataclasses.replace(self.irregularity, seed=seed))
 
     def replace(self, **changes: Any) -> "Scenario":
         for name in PARAMS_FIELDS:

@@ -16,6 +16,8 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from maglev_guideway.irregularity import RailGeometry
+
 
 class NodalRing(NamedTuple):
     """What the rail kernel reads of a :class:`GuidewayState` (eq. 2-3).
@@ -53,6 +55,8 @@ class GuidewayState:
     n_elements : finite elements per beam
     nodal : (n_b, n_nodes, 4) [w, φ, ẇ, φ̇] per node [m, rad, m/s, rad/s], w positive down
     rigid : True for a rigid guideway (all zero)
+    geometry : the rail's built shape (:class:`maglev_guideway.irregularity.RailGeometry`),
+        added to the elastic deflection; None: the paper's plane beams
     """
 
     beam_ids: np.ndarray
@@ -60,6 +64,7 @@ class GuidewayState:
     n_elements: int
     nodal: np.ndarray
     rigid: bool = False
+    geometry: RailGeometry | None = None
 
     def rail_at(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Rail deflection w, slope ∂w/∂x and rate ∂w/∂t at global positions x (eq. 3).
@@ -72,11 +77,19 @@ class GuidewayState:
         Returns
         -------
         w, w_x, w_t : ndarray, each of the shape of ``x``
-            Deflection [m, down], slope [-] and rate at fixed x [m/s].  Positions on beams that
-            are not in the ring are on beams at rest (ahead of the vehicle, or recycled behind
-            it): zero.
+            Rail position [m, down], slope [-] and rate at fixed x [m/s]: the elastic deflection
+            plus the built geometry (static: no rate).  Positions on beams that are not in the
+            ring are on beams at rest (ahead of the vehicle, or recycled behind it): no
+            deflection.
         """
         x = np.asarray(x, dtype=float)
+        w, wx, wt = self._elastic_at(x)
+        if self.geometry is not None:
+            g, gx = self.geometry.rail_at(x)
+            w, wx = w + g, wx + gx
+        return w, wx, wt
+
+    def _elastic_at(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         if self.rigid:
             z = np.zeros_like(x)
             return z, z.copy(), z.copy()

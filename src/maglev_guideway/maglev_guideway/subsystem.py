@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from maglev_guideway.irregularity import RailGeometry
 from maglev_guideway.state import GuidewayState
 
 
@@ -38,12 +39,19 @@ class GuidewaySubsystem:
     """
 
     def __init__(
-        self, guideway, h_s: float, rigid: bool = False, rigid_before_m: float | None = None
+        self,
+        guideway,
+        h_s: float,
+        rigid: bool = False,
+        rigid_before_m: float | None = None,
+        geometry: RailGeometry | None = None,
     ) -> None:
         """``rigid_before_m``: the track before this x is rigid ground (an approach section):
-        forces there do not load the beams, and the rail there does not move.
+        forces there do not load the beams, and the rail there does not move.  ``geometry``: the
+        rail's built shape, which every output carries (None: plane beams).
         """
         self.gw = guideway
+        self.geometry = geometry
         self.rigid_before = rigid_before_m
         self.h = float(h_s)
         self.rigid = bool(rigid)
@@ -70,6 +78,7 @@ class GuidewaySubsystem:
             n_elements=int(gw.beam.params.n_elements),
             nodal=nodal,
             rigid=self.rigid,
+            geometry=self.geometry,
         )
 
     def midspan(self) -> tuple[np.ndarray, np.ndarray]:

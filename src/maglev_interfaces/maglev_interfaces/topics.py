@@ -166,7 +166,8 @@ TOPIC_TABLE = [
         JS,
         _V,
         _REC,
-        "position = rail deflection at the GMU [m] (down +), velocity = GMU x [m]",
+        "position = rail position at the GMU [m] (down +): elastic deflection + built geometry "
+        "(docs/guideway.md), velocity = GMU x [m]",
         "vehicle.output",
         None,
     ),
@@ -175,7 +176,8 @@ TOPIC_TABLE = [
         JS,
         _V,
         _REC,
-        "position = rail deflection at the FAP [m], velocity = dw/dt seen by the magnet [m/s]",
+        "position = rail position at the FAP [m] (elastic + built geometry), velocity = dw/dt "
+        "seen by the magnet [m/s]",
         "vehicle.output",
         None,
     ),

@@ -29,6 +29,7 @@ class TopicLayout:
         self.n_elements = int(gw.beam.params.n_elements)
         self.span_m = float(gw.beam.params.span_m)
         self.rigid = models.scenario.guideway == "rigid"
+        self.geometry = models.rail_geometry
         self.h_ns = models.shape.h_ns
         self.groups = [np.asarray(g, dtype=np.int64) for g in models.groups]
         hm = list(mech.half_magnet_names)
@@ -74,6 +75,7 @@ def decode_rail(data: dict[str, Any], k: int, layout: TopicLayout) -> GuidewaySt
         n_elements=layout.n_elements,
         nodal=np.concatenate([pos, vel], axis=2),
         rigid=layout.rigid,
+        geometry=layout.geometry,
     )
 
 

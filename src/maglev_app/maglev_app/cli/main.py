@@ -24,6 +24,7 @@ GROUPS = [
     ("foxglove", "a live Foxglove WebSocket bridge onto the run's bus (like foxglove_bridge)"),
     ("router", "the Zenoh router in its own process (like rmw_zenohd); runs use it as it is"),
     ("sweep", "speed x stiffness sweeps"),
+    ("design", "the design question: the girder stiffness a speed needs, the speed it allows"),
     ("plot", "figures from recorded runs (fig7, fig8, fig9)"),
 ]
 

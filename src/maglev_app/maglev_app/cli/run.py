@@ -61,6 +61,18 @@ def _add_scenario_options(p: argparse.ArgumentParser) -> None:
         "--groups",
         help="controller groups: per-section (default), per-magnet, all, or a group size",
     )
+    p.add_argument(
+        "--irregularity",
+        metavar="FILE|NAME|none",
+        help="the rail's built geometry: a profile file, a packaged profile (tve) or none "
+        "(default: the scenario's, else none: plane beams; docs/guideway.md)",
+    )
+    p.add_argument(
+        "--irregularity-seed",
+        type=int,
+        metavar="N",
+        help="seed of the irregularity's random parts (replaces the profile's)",
+    )
 
 
 def _add_runtime_options(p: argparse.ArgumentParser) -> None:
@@ -260,7 +272,8 @@ def main(args: argparse.Namespace) -> int:
         step_s=args.step_s,
         control_delay_steps=args.control_delay_steps,
         initial_gap_offset_m=args.initial_gap_offset_m,
-    )
+        irregularity=args.irregularity,
+    ).with_irregularity_seed(args.irregularity_seed)
     mode = args.mode or sc.mode
     if args.external and mode != "processes":
         raise ValueError("--external is only meaningful with --mode processes")

@@ -507,7 +507,7 @@ class FoxgloveBridge:
                 continue
             last = time.monotonic()
             try:
-                frame = frame_from_cdr(msgs)
+                frame = frame_from_cdr(msgs, geometry=self.scene_model.rail_geometry)
                 update = scene_update(build_scene(geom, frame, self.options.scale), t_ns)
             except ValueError as exc:
                 with self._lock:

@@ -133,7 +133,7 @@ def render(mcap: str | Path, at_s: float, out: str | Path, scale: float = DEFAUL
     import matplotlib.pyplot as plt
 
     model = scene_model(mcap)
-    frame = frame_from_cdr(frame_messages(mcap, at_s))
+    frame = frame_from_cdr(frame_messages(mcap, at_s), geometry=model.rail_geometry)
     ents = build_scene(model.geometry, frame, scale)
     fig, ax = plt.subplots(figsize=(13, 5.2), dpi=140)
     length = model.geometry.length_m

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from maglev_guideway.irregularity import RailGeometry
 from maglev_guideway.state import GuidewayState
 from maglev_interfaces import topics as T
 from maglev_interfaces.msgs import JOINT_STATE, deserialize, stamp_ns
@@ -354,7 +355,9 @@ def build_scene(
 SCENE_TOPICS = (T.T_NODAL, T.T_RING, T.T_STATE, T.T_MOTION_FAP)
 
 
-def rail_from_messages(nodal, ring, span_m: float | None = None) -> GuidewayState:
+def rail_from_messages(
+    nodal, ring, span_m: float | None = None, geometry: RailGeometry | None = None
+) -> GuidewayState:
     """The guideway state of ``/guideway/nodal_state`` and ``/guideway/beam_ring`` (decoded).
 
     The span is the ring's beam start x over its beam index (``span_m`` if given, or when every
@@ -381,11 +384,17 @@ def rail_from_messages(nodal, ring, span_m: float | None = None) -> GuidewayStat
     nodal_arr = np.concatenate(
         [pos.reshape(n_slots, n_nodes, 2), vel.reshape(n_slots, n_nodes, 2)], axis=2
     )
-    return GuidewayState(ids, float(span_m), n_nodes - 1, nodal_arr)
+    return GuidewayState(ids, float(span_m), n_nodes - 1, nodal_arr, geometry=geometry)
 
 
-def frame_from_cdr(messages: dict[str, bytes], span_m: float | None = None) -> SceneFrame:
-    """A :class:`SceneFrame` from the CDR bytes of :data:`SCENE_TOPICS` (one stamp)."""
+def frame_from_cdr(
+    messages: dict[str, bytes],
+    span_m: float | None = None,
+    geometry: RailGeometry | None = None,
+) -> SceneFrame:
+    """A :class:`SceneFrame` from the CDR bytes of :data:`SCENE_TOPICS` (one stamp); the rail
+    carries the run's built ``geometry`` (its irregularity; None: plane beams).
+    """
     missing = [t for t in SCENE_TOPICS if t not in messages]
     if missing:
         raise ValueError(f"scene frame lacks {missing}")
@@ -398,7 +407,7 @@ def frame_from_cdr(messages: dict[str, bytes], span_m: float | None = None) -> S
     qd = np.asarray(state.velocity, dtype=float)
     return SceneFrame(
         t_ns=stamp_ns(state.header.stamp),
-        rail=rail_from_messages(m[T.T_NODAL], m[T.T_RING], span_m),
+        rail=rail_from_messages(m[T.T_NODAL], m[T.T_RING], span_m, geometry),
         x_front_m=float(q[-1]),
         speed_m_s=float(qd[-1]) if len(qd) == len(q) else 0.0,
         q=q[:-1],

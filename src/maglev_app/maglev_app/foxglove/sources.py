@@ -13,8 +13,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from maglev_app.foxglove.scene import VehicleGeometry
-from maglev_cosim.bringup import build_vehicle
+from maglev_cosim.bringup import build_vehicle, guideway_node_params
 from maglev_cosim.scenario import Scenario
+from maglev_guideway.irregularity import RailGeometry
+from maglev_guideway.params import GuidewayParams
 from maglev_runtime.recording.reader import run_metadata
 
 MCAP_MAGIC = b"\x89MCAP"
@@ -26,6 +28,8 @@ class SceneModel:
 
     geometry: VehicleGeometry
     source: str
+    #: the rail's built shape (the scenario's irregularity): the beams and gaps drawn with it
+    rail_geometry: RailGeometry | None = None
 
 
 def _mcap_scenario(path: Path) -> dict:
@@ -64,4 +68,8 @@ def scene_model(path: str | Path | None) -> SceneModel:
     """The vehicle geometry of the scenario at ``path`` (see :func:`load_scenario`)."""
     sc, source = load_scenario(path)
     mech, _magnets = build_vehicle(sc)
-    return SceneModel(VehicleGeometry.from_mechanics(mech), source)
+    rail = None
+    if sc.irregularity is not None and not sc.irregularity.is_plane:
+        span = GuidewayParams.from_params(guideway_node_params(sc)).span_m
+        rail = RailGeometry(sc.irregularity, span)
+    return SceneModel(VehicleGeometry.from_mechanics(mech), source, rail)
