@@ -18,6 +18,7 @@ from typing import Any
 import yaml
 
 from maglev_guideway.irregularity import Irregularity, load_profile
+from maglev_params.checks import check_number
 
 #: the packaged scenario files of the paper's cases (``paper_v<speed>.yaml``)
 SCENARIO_DIR = Path(__file__).resolve().parent / "config" / "scenarios"
@@ -55,21 +56,6 @@ _NUMBER_FIELDS: dict[str, tuple[float, float, bool, bool, bool]] = {
     "acc_sensor_quantum_m_s2": (0.0, 10.0, False, False, False),
     "sensor_seed": (0, 2**32 - 1, False, True, False),
 }
-
-
-def _check_number(
-    src: str, name: str, v: Any, lo: float, hi: float, lo_open: bool, integer: bool, optional: bool
-) -> None:
-    """ValueError naming the field unless ``v`` is a number (an integer) in its range (or null)."""
-    if v is None and optional:
-        return
-    ok_type = isinstance(v, int) if integer else isinstance(v, (int, float))
-    rng = f"{'(' if lo_open else '['}{lo}, {hi}]"
-    if isinstance(v, bool) or not ok_type:
-        kind = "an integer" if integer else "a number"
-        raise ValueError(f"{src}: field '{name}' must be {kind} in {rng}, got {v!r}")
-    if not math.isfinite(v) or v < lo or v > hi or (lo_open and v == lo):
-        raise ValueError(f"{src}: field '{name}' = {v!r} is out of range {rng}")
 
 
 def _check_section_load(src: str, i: int, ld: "SectionLoadStep") -> None:
@@ -316,7 +302,7 @@ class Scenario:
         field out of range (the cross-field rules and the file names included).
         """
         for name, rng in _NUMBER_FIELDS.items():
-            _check_number(self.source, name, getattr(self, name), *rng)
+            check_number(self.source, name, getattr(self, name), *rng)
         self._validate_relations()
         self._validate_names()
         self._validate_groups()

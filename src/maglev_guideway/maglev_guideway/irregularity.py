@@ -44,6 +44,8 @@ import yaml
 from numba import njit
 from scipy.integrate import trapezoid
 
+from maglev_params.checks import check_number
+
 #: the packaged irregularity profiles (``--irregularity NAME``)
 PROFILE_DIR = Path(str(resources.files("maglev_guideway") / "config"))
 PROFILE_PREFIX = "irregularity_"
@@ -135,14 +137,7 @@ class Irregularity:
     def validate(self, source: str = "irregularity") -> None:
         """ValueError naming the first field out of its range (and the band's order)."""
         for name, (lo, hi, lo_open, integer) in _FIELDS.items():
-            v = getattr(self, name)
-            rng = f"{'(' if lo_open else '['}{lo}, {hi}]"
-            ok = isinstance(v, int) if integer else isinstance(v, (int, float))
-            if isinstance(v, bool) or not ok:
-                kind = "an integer" if integer else "a number"
-                raise ValueError(f"{source}: field '{name}' must be {kind} in {rng}, got {v!r}")
-            if not math.isfinite(v) or v < lo or v > hi or (lo_open and v == lo):
-                raise ValueError(f"{source}: field '{name}' = {v!r} is out of range {rng}")
+            check_number(source, name, getattr(self, name), lo, hi, lo_open, integer)
         if not self.wavelength_min_m < self.wavelength_max_m:
             raise ValueError(
                 f"{source}: field 'wavelength_min_m' = {self.wavelength_min_m!r} must be below "

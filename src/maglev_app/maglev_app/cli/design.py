@@ -31,32 +31,48 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     dsub = p.add_subparsers(dest="design_command", metavar="QUESTION")
     dsub.required = True
-    st = dsub.add_parser("stiffness", help="smallest E/E0 meeting the criteria at a speed")
-    st.add_argument("--speed-kmh", type=float, required=True, help="train speed [km/h]")
-    st.add_argument(
-        "--E-range",
-        nargs=2,
-        type=float,
-        default=[0.5, 2.0],
-        metavar=("LO", "HI"),
-        help="E/E0 range searched (default 0.5 2.0)",
+    #: (question, help, fixed option, its dest and help, range option, its default, unit)
+    questions = (
+        (
+            "stiffness",
+            "smallest E/E0 meeting the criteria at a speed",
+            "--speed-kmh",
+            "speed_kmh",
+            "train speed [km/h]",
+            "--E-range",
+            (0.5, 2.0),
+            0.02,
+            "",
+        ),
+        (
+            "speed",
+            "highest speed meeting the criteria on a guideway",
+            "--E-factor",
+            "E_factor",
+            "Young's modulus factor E/E0",
+            "--speed-range",
+            (100.0, 700.0),
+            10.0,
+            " [km/h]",
+        ),
     )
-    st.add_argument("--tol", type=float, default=0.02, help="E/E0 resolution (default 0.02)")
-    sp = dsub.add_parser("speed", help="highest speed meeting the criteria on a guideway")
-    sp.add_argument("--E-factor", dest="E_factor", type=float, required=True, help="E/E0")
-    sp.add_argument(
-        "--speed-range",
-        nargs=2,
-        type=float,
-        default=[100.0, 700.0],
-        metavar=("LO", "HI"),
-        help="speeds searched [km/h] (default 100 700)",
-    )
-    sp.add_argument("--tol", type=float, default=10.0, help="speed resolution [km/h] (default 10)")
-    for q in (st, sp):
+    for name, help_, fixed, dest, fixed_help, rng, default, tol, unit in questions:
+        q = dsub.add_parser(name, help=help_)
+        q.add_argument(fixed, dest=dest, type=float, required=True, help=fixed_help)
+        q.add_argument(
+            rng,
+            dest="range",
+            nargs=2,
+            type=float,
+            default=list(default),
+            metavar=("LO", "HI"),
+            help=f"range searched{unit} (default {default[0]:g} {default[1]:g})",
+        )
+        q.add_argument(
+            "--tol", type=float, default=tol, help=f"resolution{unit} (default {tol:g})"
+        )
         _add_common(q)
-    st.set_defaults(func=main, question="stiffness")
-    sp.set_defaults(func=main, question="speed")
+        q.set_defaults(func=main, question=name, range_option=rng)
 
 
 def _add_common(p: argparse.ArgumentParser) -> None:
@@ -147,11 +163,11 @@ def _cells(args: argparse.Namespace, out: Path, say) -> D.Cells:
 def main(args: argparse.Namespace) -> int:
     stiff = args.question == "stiffness"
     if stiff:
-        _checked_range("--E-range", args.E_range, 0.05, 10.0, args.tol)
+        _checked_range(args.range_option, args.range, 0.05, 10.0, args.tol)
         if not 0 < args.speed_kmh <= 1000:
             raise ValueError(f"--speed-kmh {args.speed_kmh:g} is out of range (0, 1000]")
     else:
-        _checked_range("--speed-range", args.speed_range, 1.0, 1000.0, args.tol)
+        _checked_range(args.range_option, args.range, 1.0, 1000.0, args.tol)
         if not 0 < args.E_factor <= 10:
             raise ValueError(f"--E-factor {args.E_factor:g} is out of range (0, 10]")
     crit = D.Criteria(args.max_rel_gap_error, args.gap_margin_m, args.max_aw)
@@ -160,11 +176,11 @@ def main(args: argparse.Namespace) -> int:
     say = (lambda m: None) if args.quiet else (lambda m: print(m, file=sys.stderr, flush=True))
     cells = _cells(args, out, say)
     cells.scenario(
-        *((args.speed_kmh, 1.0) if stiff else (args.speed_range[0], args.E_factor)), cells.seeds[0]
+        *((args.speed_kmh, 1.0) if stiff else (args.range[0], args.E_factor)), cells.seeds[0]
     )  # the base scenario is valid before anything runs
     t0 = time.perf_counter()
     fixed = args.speed_kmh if stiff else args.E_factor
-    rng = tuple(args.E_range if stiff else args.speed_range)
+    rng = tuple(args.range)
     design = D.run_design(args.question, fixed, rng, args.tol, crit, cells)
     design.runs["wall_time_s"] = round(time.perf_counter() - t0, 2)
     design.runs["jobs"] = cells.jobs
