@@ -351,8 +351,8 @@ class SimClock:
         if self.vanished:
             k = self.completed + 1
             raise RunFailed(
-                f"node {self.vanished[0]} vanished (process died?) at step {k} "
-                f"(t = {k * self.h_ns / 1e9:.4f} s)",
+                f"node {self.vanished[0]} vanished (its process died or its link is down) at "
+                f"step {k} (t = {k * self.h_ns / 1e9:.4f} s)",
                 self.vanished[0],
             )
         return target

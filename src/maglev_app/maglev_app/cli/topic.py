@@ -47,6 +47,12 @@ def _add_bus_options(sp: argparse.ArgumentParser) -> None:
     sp.add_argument(
         "--domain-id", type=int, default=None, help="ROS domain (default: $ROS_DOMAIN_ID or 0)"
     )
+    sp.add_argument(
+        "--zenoh-config",
+        default=None,
+        metavar="FILE",
+        help="JSON5 Zenoh config with TLS / user-password settings (docs/security.md)",
+    )
 
 
 def _add_discovery_options(sp: argparse.ArgumentParser, type_help: str) -> None:
@@ -117,7 +123,9 @@ def _add_hz_window_options(hz: argparse.ArgumentParser) -> None:
 # --------------------------------------------------------------------------- helpers
 def _open(args):
     try:
-        return ZenohBus(domain_id=args.domain_id, router=args.zenoh_router)
+        return ZenohBus(
+            domain_id=args.domain_id, router=args.zenoh_router, config_file=args.zenoh_config
+        )
     except ConnectionError as exc:
         raise CliError(
             f"no Zenoh router reachable at {args.zenoh_router} (is a run going? "

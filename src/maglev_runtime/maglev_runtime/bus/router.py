@@ -130,12 +130,12 @@ class RouterHandle:
 def open_router(endpoint: str = DEFAULT_ROUTER, config_file: str | None = None) -> RouterHandle:
     """Open an embedded router on ``endpoint`` (raises if the port is taken)."""
     host, _port = parse_tcp_endpoint(endpoint)
-    if not is_loopback_host(host):
+    if not is_loopback_host(host) and not endpoint.startswith("tls/"):
         # only on request: the user gave this endpoint; say so, it is reachable from the network
         print(
             f"maglev: warning: the embedded Zenoh router listens on {endpoint}, which is not "
-            "loopback; "
-            f"use TLS and user/password authentication (docs/security.md)",
+            "loopback, without TLS: use a tls/ endpoint with mutual TLS and user/password "
+            "authentication (docs/security.md)",
             file=sys.stderr,
         )
     return RouterHandle(endpoint, zenoh.open(router_config(endpoint, config_file=config_file)))
