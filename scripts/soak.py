@@ -4,7 +4,8 @@
 
     python scripts/soak.py --out out/soak [--distance-km 10] [--speed-kmh 600] [--every-s 1]
 
-- Memory: ``VmRSS`` of every child process of ``maglev run`` (sim_clock with the recorder, the
+- Memory: ``VmRSS`` of the Zenoh router (``maglev router``, a process of its own, as
+  ``rmw_zenohd``) and of every child process of ``maglev run`` (sim_clock with the recorder, the
   nodes) every ``--every-s`` seconds of wall time, placed on the train's distance by watching
   ``/clock`` as any observer would (``maglev topic echo /clock``).  "Flat" = the peak after the
   first km is within ``--flat-mb`` of the value at the first km.
@@ -113,11 +114,13 @@ class ClockWatch(threading.Thread):
         return pts[-1][1]
 
 
-def sample(run: subprocess.Popen, every_s: float) -> list[tuple[float, dict[str, float]]]:
+def sample(
+    run: subprocess.Popen, every_s: float, router: subprocess.Popen
+) -> list[tuple[float, dict[str, float]]]:
     """(wall time, {process: RSS [MB]}) every ``every_s`` until the run exits."""
     samples = []
     while run.poll() is None:
-        kids = _children(run.pid)
+        kids = {**_children(run.pid), router.pid: "router"}
         rss = {name: r for pid, name in kids.items() if (r := _rss_mb(pid)) is not None}
         if rss:
             samples.append((time.monotonic(), rss))
@@ -206,11 +209,23 @@ def main(argv: list[str] | None = None) -> int:
     cmd = [MAGLEV, "run", "--mode", "processes", "--speed-kmh", str(args.speed_kmh)]
     cmd += ["--duration-s", f"{duration:.6g}", "--zenoh-router", args.zenoh_router]
     cmd += ["--out", str(args.out), "--overwrite", "--quiet"]
+    # the router in a process of its own (as rmw_zenohd): its memory apart from the recorder's
+    router = subprocess.Popen(
+        [MAGLEV, "router", "--zenoh-router", args.zenoh_router],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
+    router.stdout.readline()  # "listening on ..."
     t0 = time.monotonic()
     run = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     watch = ClockWatch(args.zenoh_router, run)
     watch.start()
-    samples = sample(run, args.every_s)
+    try:
+        samples = sample(run, args.every_s, router)
+    finally:
+        router.terminate()
+        router.wait(10)
     err = run.stderr.read()
     watch.stop()
     wall = time.monotonic() - t0
