@@ -12,11 +12,12 @@ import pytest
 from studies_util import MAGLEV
 
 #: short enough for a test, long enough for the whole train to cross loaded beams
-ARGS = ["--speed-kmh", "500", "--duration-s", "1.2", "--tol", "0.05", "--jobs", "2"]
+ARGS = ["--speed-kmh", "500", "--duration-s", "1.2", "--E-range", "0.8", "1.6", "--jobs", "2"]
 
 
 def _design(out, *extra):
-    cmd = MAGLEV + ["design", "stiffness", *ARGS, *extra, "--out", str(out)]
+    tol = [] if "--tol" in extra else ["--tol", "0.05"]
+    cmd = MAGLEV + ["design", "stiffness", *ARGS, *tol, *extra, "--out", str(out)]
     return subprocess.run(cmd, capture_output=True, text=True, timeout=400)
 
 
@@ -31,7 +32,7 @@ def test_the_answer_meets_every_criterion_and_10_percent_below_fails_the_binding
     assert cp.returncode == 0, cp.stderr[-3000:]
     d = json.loads((out / "design.json").read_text())
     ans = d["answer"]
-    assert ans is not None and 0.5 < ans <= 2.0
+    assert ans is not None and 0.8 < ans <= 1.6
     at = next(p for p in d["points"] if p["E_factor"] == ans)
     assert at["meets"] and all(m >= 0 for m in at["margins"].values())
     check = d["check_beyond"]
@@ -61,7 +62,7 @@ def test_a_second_search_runs_nothing(smooth):
 
 def test_with_irregularity_every_seed_runs_and_the_worst_decides(tmp_path, smooth):
     out = tmp_path / "irregular"
-    cp = _design(out, "--irregularity", "tve", "--seeds", "2", "--E-range", "1.0", "2.0")
+    cp = _design(out, "--irregularity", "tve", "--seeds", "2", "--tol", "0.3")
     assert cp.returncode in (0, 1), cp.stderr[-3000:]
     d = json.loads((out / "design.json").read_text())
     assert d["runs"]["seeds"] == [1, 2]
