@@ -140,6 +140,24 @@ def _signal(p: subprocess.Popen, sig: int) -> None:
         pass
 
 
+def _watch_clock(watch: subprocess.Popen, clock: subprocess.Popen, t_s: float) -> float | None:
+    """The first sim time >= ``t_s`` [s] that ``maglev topic echo /clock --field clock`` prints
+    (None when it ends first, or the clock does).
+    """
+    sec = None
+    while clock.poll() is None:
+        line = watch.stdout.readline()
+        if not line:
+            return None
+        if line.startswith("sec:"):
+            sec = int(line.split()[1])
+        elif line.startswith("nanosec:") and sec is not None:
+            seen = sec + int(line.split()[1]) * 1e-9
+            if seen >= t_s:
+                return seen
+    return None
+
+
 def _wait_line(p: subprocess.Popen, pattern: str, timeout_s: float) -> bool:
     """Read ``p``'s stdout until a line matches ``pattern`` (False at EOF or timeout)."""
     deadline = time.monotonic() + timeout_s
@@ -275,30 +293,27 @@ class Demo:
 
     def partition_when(self, node: str, t_s: float) -> None:
         """Cut ``node``'s link once ``/clock`` (watched from the clock's host, as any observer
-        would) shows sim time ``t_s``; blocks until then or until the clock exits.
+        would) shows sim time ``t_s``; blocks until then or until the clock exits.  The observer
+        is started again whenever it ends early (e.g. the topic was not up within its timeout on a
+        busy machine).
         """
         maglev = str(REPO / ".venv" / "bin" / "maglev")
-        cmd = self._cmd("clock", [maglev, "topic", "echo", "/clock", "--field", "clock"])
-        watch = self.ps.start("clock_watch", cmd, pipe=True)
-        sec, clock = None, self.ps.procs["sim_clock"]
-        while clock.poll() is None:
-            line = watch.stdout.readline()
-            if not line:
-                break
-            if line.startswith("sec:"):
-                sec = int(line.split()[1])
-            elif line.startswith("nanosec:") and sec is not None:
-                seen = sec + int(line.split()[1]) * 1e-9
-                if seen >= t_s:
-                    self.net.cut(_host_of(node))
-                    self.notes["partition"] = {
-                        "node": node,
-                        "host": _host_of(node),
-                        "at_sim_s": round(seen, 6),
-                        "cut_wall": time.monotonic(),
-                    }
-                    break
-        self.ps.stop(["clock_watch"], grace_s=1.0)
+        echo = [maglev, "topic", "echo", "/clock", "--field", "clock", "--timeout", "120"]
+        clock = self.ps.procs["sim_clock"]
+        while clock.poll() is None and "partition" not in self.notes:
+            watch = self.ps.start("clock_watch", self._cmd("clock", echo), pipe=True)
+            seen = _watch_clock(watch, clock, t_s)
+            self.ps.stop(["clock_watch"], grace_s=1.0)
+            if seen is not None:
+                self.net.cut(_host_of(node))
+                self.notes["partition"] = {
+                    "node": node,
+                    "host": _host_of(node),
+                    "at_sim_s": round(seen, 6),
+                    "cut_wall": time.monotonic(),
+                }
+            elif clock.poll() is None:
+                time.sleep(0.5)
 
     def wait(self) -> int | None:
         """Until the clock exits (its exit code) or the timeout (None); then the nodes get
@@ -435,6 +450,9 @@ def _run(demo: Demo) -> int | None:
 
 
 def _outcome(summ: dict, args: argparse.Namespace) -> int:
+    if args.partition is not None and "partition" not in summ:
+        print("multihost_demo: the partition was never applied (no /clock seen)", file=sys.stderr)
+        return 1
     ok = summ["status"] == "completed" and summ.get("matches_single_mode")
     if args.tls:
         ok = ok and summ.get("unauthenticated_client_refused")

@@ -66,6 +66,7 @@ def test_a_partition_stops_the_run_within_5_s_naming_node_and_step(tmp_path):
     out = tmp_path / "partition"
     cp, s = _demo(out, "--fault", "partition:vehicle_node@0.3")
     assert cp.returncode == 1, cp.stderr[-3000:]
+    assert "partition" in s, f"the partition was never applied: {cp.stderr[-2000:]}"
     assert s["status"] == "failed"
     part = s["partition"]
     assert part["node"] == "vehicle_node" and part["at_sim_s"] >= 0.3

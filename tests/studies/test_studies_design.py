@@ -1,6 +1,6 @@
 """``maglev design stiffness`` end to end (short runs at 500 km/h): its answer meets every
 criterion, 10 % below it fails the binding one, stability agrees with the criteria's order, a
-second search runs nothing (cache); with irregularity, every seed is a run of its own.
+second search runs nothing (cache).  The seeds of an irregular search: src/maglev_app/test.
 """
 
 from __future__ import annotations
@@ -58,22 +58,3 @@ def test_a_second_search_runs_nothing(smooth):
     assert again.returncode == 0, again.stderr[-2000:]
     d = json.loads((out / "design.json").read_text())
     assert d["runs"]["ran"] == 0 and d["runs"]["cached"] >= 5
-
-
-def test_with_irregularity_every_seed_runs_and_the_worst_decides(tmp_path, smooth):
-    out = tmp_path / "irregular"
-    cp = _design(out, "--irregularity", "tve", "--seeds", "2", "--tol", "0.3")
-    assert cp.returncode in (0, 1), cp.stderr[-3000:]
-    d = json.loads((out / "design.json").read_text())
-    assert d["runs"]["seeds"] == [1, 2]
-    for p in d["points"]:
-        assert [r["seed"] for r in p["runs"]] == [1, 2]
-        worst = max(r["max_rel_gap_error"] for r in p["runs"])
-        assert p["values"]["max_rel_gap_error"] == worst
-    # irregularity raises the gap errors at every stiffness both searches evaluated
-    smooth_points = json.loads((smooth[0] / "design.json").read_text())["points"]
-    plain = {p["E_factor"]: p["values"]["max_rel_gap_error"] for p in smooth_points}
-    common = [p for p in d["points"] if p["E_factor"] in plain]
-    assert common
-    for p in common:
-        assert p["values"]["max_rel_gap_error"] > plain[p["E_factor"]]

@@ -5,10 +5,12 @@ margins, criteria and the CLI's refusals.  The real search runs in tests/studies
 
 from __future__ import annotations
 
+import argparse
 import re
 
 import pytest
 
+from maglev_app.cli.design import _cells
 from maglev_app.cli.main import main as maglev
 from maglev_app.studies.design import Criteria, Search, judge
 
@@ -96,3 +98,24 @@ def test_invalid_design_options_are_refused_naming_the_option(argv, match, tmp_p
     assert rc == 2
     assert re.search(match, err), err
     assert not (tmp_path / "runs").exists()  # refused before anything ran
+
+
+def test_an_irregular_search_runs_one_scenario_per_seed_and_the_worst_decides(tmp_path):
+    """Each seed is a run of its own (its own scenario, its own cache directory); the point's
+    value is the worst seed's.
+    """
+    args = argparse.Namespace(
+        set=[], irregularity="tve", irregularity_seed=5, seeds=3, jobs=2, duration_s=1.0,
+        config=None,
+    )  # fmt: skip
+    cells = _cells(args, tmp_path, lambda m: None)
+    assert cells.seeds == [5, 6, 7]
+    scs = [cells.scenario(500.0, 1.2, seed) for seed in cells.seeds]
+    assert [sc.irregularity.seed for sc in scs] == [5, 6, 7]
+    assert all(sc.irregularity.pillar_settlement_std_m == 0.0005 for sc in scs)
+    assert len({cells.run_dir(sc, seed) for sc, seed in zip(scs, cells.seeds)}) == 3
+    p = judge(500.0, 1.2, [_run(0.2), _run(0.31, aw=0.2), _run(0.25)], Criteria(), 0.003)
+    assert p.values["max_rel_gap_error"] == 0.31 and p.failing == ["max_rel_gap_error"]
+    # without an irregularity: one run per point, and seeds are refused
+    args.irregularity, args.irregularity_seed, args.seeds = None, None, None
+    assert _cells(args, tmp_path, lambda m: None).seeds == [None]
