@@ -157,8 +157,10 @@ def test_missing_node_fails_after_the_discovery_timeout_listing_it(tmp_path):
             "controller_node_1",
             "--external",
             "vehicle_node",
+            # long enough for the started nodes to come up on a busy machine (two test workers,
+            # six processes importing numba at once: 3 s once was not)
             "--discovery-timeout-s",
-            "3",
+            "12",
         ),
         timeout=120,
     )
@@ -166,7 +168,7 @@ def test_missing_node_fails_after_the_discovery_timeout_listing_it(tmp_path):
     assert r.returncode == 1, r.stderr[-3000:]
     summ = json.loads((out / "summary.json").read_text())
     err = summ["error"]
-    assert summ["status"] == "failed" and "discovery timeout after 3 s" in err, err
+    assert summ["status"] == "failed" and "discovery timeout after 12 s" in err, err
     assert (
         "controller_node_1" in err
         and "vehicle_node" in err
