@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import subprocess
 import sys
 import threading
@@ -27,8 +28,13 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "scripts" / "multihost"))
+
+from clock_echo import echo_command, sim_times  # noqa: E402
+
+from maglev_app.studies.longrun import rss_mb  # noqa: E402
+
 MAGLEV = str(REPO / ".venv" / "bin" / "maglev")
-TIMING_TOPICS = {"/diagnostics", "/maglev/run_control"}
 
 
 def _children(pid: int) -> dict[int, str]:
@@ -52,32 +58,12 @@ def _children(pid: int) -> dict[int, str]:
     return out
 
 
-def _rss_mb(pid: int) -> float | None:
-    try:
-        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-            if line.startswith("VmRSS:"):
-                return float(line.split()[1]) / 1024.0
-    except OSError:
-        return None
-    return None
-
-
 class ClockWatch(threading.Thread):
     """(wall time, sim time) pairs from ``maglev topic echo /clock``."""
 
     def __init__(self, router: str, run: subprocess.Popen) -> None:
         super().__init__(daemon=True)
-        self.cmd = [
-            MAGLEV,
-            "topic",
-            "echo",
-            "/clock",
-            "--field",
-            "clock",
-            "--zenoh-router",
-            router,
-        ]
-        self.cmd += ["--timeout", "120"]
+        self.cmd = echo_command(MAGLEV) + ["--zenoh-router", router]
         self.run_proc = run
         self.proc: subprocess.Popen | None = None
         self.points: list[tuple[float, float]] = []
@@ -92,12 +78,8 @@ class ClockWatch(threading.Thread):
             time.sleep(0.5)
 
     def _read(self, proc: subprocess.Popen) -> None:
-        sec = None
-        for line in proc.stdout:
-            if line.startswith("sec:"):
-                sec = int(line.split()[1])
-            elif line.startswith("nanosec:") and sec is not None:
-                self.points.append((time.monotonic(), sec + int(line.split()[1]) * 1e-9))
+        for t in sim_times(proc.stdout):
+            self.points.append((time.monotonic(), t))
 
     def stop(self) -> None:
         if self.proc is not None and self.proc.poll() is None:
@@ -121,7 +103,7 @@ def sample(
     samples = []
     while run.poll() is None:
         kids = {**_children(run.pid), router.pid: "router"}
-        rss = {name: r for pid, name in kids.items() if (r := _rss_mb(pid)) is not None}
+        rss = {name: r for pid, name in kids.items() if not math.isnan(r := rss_mb(pid))}
         if rss:
             samples.append((time.monotonic(), rss))
         time.sleep(every_s)
@@ -132,12 +114,14 @@ def check_messages(mcap: Path, n_steps: int, h_s: float) -> dict:
     """One message per step on every data topic, stamped k·h in order; the bag complete."""
     import numpy as np
 
+    from maglev_interfaces.lockstep import TOPIC_CONTROL, TOPIC_DIAGNOSTICS
     from maglev_runtime.recording.reader import read_run
 
     run = read_run(mcap)
+    timing = {TOPIC_DIAGNOSTICS, TOPIC_CONTROL}  # wall-clock measurements, not one per step
     bad = {}
     for topic in sorted(run.topics):
-        if topic in TIMING_TOPICS:
+        if topic in timing:
             continue
         t = np.asarray(run[topic].times, dtype=np.int64)
         want = np.arange(n_steps, dtype=np.int64) * round(h_s * 1e9)
@@ -145,7 +129,7 @@ def check_messages(mcap: Path, n_steps: int, h_s: float) -> dict:
             bad[topic] = {"messages": int(t.size), "expected": n_steps}
     return {
         "complete": run.complete,
-        "data_topics": len([t for t in run.topics if t not in TIMING_TOPICS]),
+        "data_topics": len(set(run.topics) - timing),
         "messages_per_topic": n_steps,
         "lost_or_reordered": bad,
     }

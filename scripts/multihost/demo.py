@@ -45,6 +45,7 @@ sys.path.insert(0, str(HERE))
 
 import netns  # noqa: E402
 import pki  # noqa: E402
+from clock_echo import echo_command, sim_times  # noqa: E402
 
 REPO = HERE.parents[1]
 START_NODE = REPO / "scripts" / "start_node.sh"
@@ -53,7 +54,6 @@ PROXY_PORT = 17447
 #: the clock's stall timeout in the demo [s]: a partition is reported within this (plus lease)
 STALL_S = 2.0
 GRACE_S = 8.0
-TIMING_TOPICS = {"/diagnostics", "/maglev/run_control"}
 
 
 def _parse(argv: list[str]) -> argparse.Namespace:
@@ -144,17 +144,11 @@ def _watch_clock(watch: subprocess.Popen, clock: subprocess.Popen, t_s: float) -
     """The first sim time >= ``t_s`` [s] that ``maglev topic echo /clock --field clock`` prints
     (None when it ends first, or the clock does).
     """
-    sec = None
-    while clock.poll() is None:
-        line = watch.stdout.readline()
-        if not line:
+    for seen in sim_times(watch.stdout):
+        if clock.poll() is not None:
             return None
-        if line.startswith("sec:"):
-            sec = int(line.split()[1])
-        elif line.startswith("nanosec:") and sec is not None:
-            seen = sec + int(line.split()[1]) * 1e-9
-            if seen >= t_s:
-                return seen
+        if seen >= t_s:
+            return seen
     return None
 
 
@@ -182,6 +176,9 @@ class Demo:
         self.configs: dict[str, Path] = {}
         self.notes: dict = {}
         self.endpoint: str | None = None
+        #: monotonic wall times [s] of the partition's cut and of the clock's exit
+        self.cut_wall: float | None = None
+        self.clock_exit_wall: float | None = None
 
     # ------------------------------------------------------------------ set-up
     def setup(self) -> None:
@@ -297,8 +294,7 @@ class Demo:
         is started again whenever it ends early (e.g. the topic was not up within its timeout on a
         busy machine).
         """
-        maglev = str(REPO / ".venv" / "bin" / "maglev")
-        echo = [maglev, "topic", "echo", "/clock", "--field", "clock", "--timeout", "120"]
+        echo = echo_command(str(REPO / ".venv" / "bin" / "maglev"))
         clock = self.ps.procs["sim_clock"]
         while clock.poll() is None and "partition" not in self.notes:
             watch = self.ps.start("clock_watch", self._cmd("clock", echo), pipe=True)
@@ -306,11 +302,11 @@ class Demo:
             self.ps.stop(["clock_watch"], grace_s=1.0)
             if seen is not None:
                 self.net.cut(_host_of(node))
+                self.cut_wall = time.monotonic()
                 self.notes["partition"] = {
                     "node": node,
                     "host": _host_of(node),
                     "at_sim_s": round(seen, 6),
-                    "cut_wall": time.monotonic(),
                 }
             elif clock.poll() is None:
                 time.sleep(0.5)
@@ -324,7 +320,7 @@ class Demo:
             rc = clock.wait(self.args.timeout_s)
         except subprocess.TimeoutExpired:
             rc = None
-        self.notes["clock_exit_wall"] = time.monotonic()
+        self.clock_exit_wall = time.monotonic()
         deadline = time.monotonic() + GRACE_S
         for n in self.nodes:
             p = self.ps.procs.get(n)
@@ -354,6 +350,7 @@ def compare_with_single(out: Path) -> dict:
     topic by topic: every message of the multi-host bag must equal the single run's at the same
     step (a bag cut short by a fault: its steps are a prefix of the single run's).
     """
+    from maglev_interfaces.lockstep import TOPIC_CONTROL, TOPIC_DIAGNOSTICS
     from maglev_runtime.recording.reader import read_run
 
     cmd = [str(REPO / ".venv" / "bin" / "maglev"), "run", "--config", str(out / "scenario.yaml")]
@@ -362,7 +359,7 @@ def compare_with_single(out: Path) -> dict:
     a, b = read_run(out / "run.mcap"), read_run(out / "single" / "run.mcap")
     differ, steps = [], {}
     for topic in sorted(set(a.topics) | set(b.topics)):
-        if topic in TIMING_TOPICS:
+        if topic in (TOPIC_DIAGNOSTICS, TOPIC_CONTROL):  # wall-clock measurements
             continue
         if topic not in a.topics or topic not in b.topics:
             differ.append(topic)
@@ -401,15 +398,11 @@ def summarise(demo: Demo, rc: int | None, before: list[str]) -> dict:
     wall, k = clock.get("wall_time_s") or 0.0, clock.get("completed_steps") or 0
     h = demo.args.duration_s / max(int(clock.get("n_steps") or 1), 1)
     summ["real_time_factor"] = k * h / wall if wall > 0 else None  # the clock's stepping phase
-    part = demo.notes.pop("partition", None)
-    if part is not None:
-        part["run_stopped_after_s"] = round(
-            demo.notes["clock_exit_wall"] - part.pop("cut_wall"), 3
-        )
-        part["named_in_error"] = part["node"] in (summ["error"] or "")
-        summ["partition"] = part
-    demo.notes.pop("clock_exit_wall", None)
     summ.update(demo.notes)
+    part = summ.get("partition")
+    if part is not None and demo.clock_exit_wall is not None:
+        part["run_stopped_after_s"] = round(demo.clock_exit_wall - demo.cut_wall, 3)
+        part["named_in_error"] = part["node"] in (summ["error"] or "")
     summ["netns_before"] = before
     return summ
 

@@ -113,7 +113,8 @@ def test_an_irregular_search_runs_one_scenario_per_seed_and_the_worst_decides(tm
     scs = [cells.scenario(500.0, 1.2, seed) for seed in cells.seeds]
     assert [sc.irregularity.seed for sc in scs] == [5, 6, 7]
     assert all(sc.irregularity.pillar_settlement_std_m == 0.0005 for sc in scs)
-    assert len({cells.run_dir(sc, seed) for sc, seed in zip(scs, cells.seeds)}) == 3
+    assert len({cells.run_dir(sc) for sc in scs}) == 3
+    assert [cells.run_dir(sc).name.split("_")[2] for sc in scs] == ["seed5", "seed6", "seed7"]
     p = judge(500.0, 1.2, [_run(0.2), _run(0.31, aw=0.2), _run(0.25)], Criteria(), 0.003)
     assert p.values["max_rel_gap_error"] == 0.31 and p.failing == ["max_rel_gap_error"]
     # without an irregularity: one run per point, and seeds are refused

@@ -346,11 +346,7 @@ def build_models(sc: Scenario) -> RunModels:
                 f"{src}: field 'section_loads[].section' = {ld.section} is out of range "
                 f"[0, {mech.n_sections - 1}]"
             )
-    geometry = (
-        RailGeometry(sc.irregularity, beam.params.span_m)
-        if sc.irregularity is not None and not sc.irregularity.is_plane
-        else None
-    )
+    geometry = RailGeometry.of(sc.irregularity, beam.params.span_m)
     models = RunModels(
         sc, shape_of(sc, mpc, len(groups)), beam, gw, mech, magnets, mpc, groups, geometry
     )

@@ -241,6 +241,15 @@ class RailGeometry:
         self._cache: OrderedDict[int, tuple[np.ndarray, np.ndarray]] = OrderedDict()
         self._range: tuple | None = None
 
+    @classmethod
+    def of(cls, irregularity: Irregularity | None, span_m: float) -> "RailGeometry | None":
+        """The geometry of ``irregularity`` on beams of ``span_m`` [m]; None for none or a plane
+        one (the rail then needs no geometry at all).
+        """
+        if irregularity is None or irregularity.is_plane:
+            return None
+        return cls(irregularity, span_m)
+
     # ------------------------------------------------------------------ parts
     def unevenness(
         self, x: np.ndarray, with_slope: bool = True

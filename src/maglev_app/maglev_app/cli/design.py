@@ -15,7 +15,7 @@ import sys
 import time
 from pathlib import Path
 
-from maglev_app.cli.sweep import _overrides
+from maglev_app.cli.sweep import set_overrides
 from maglev_app.studies import design as D
 from maglev_app.studies import design_report as R
 from maglev_cosim.scenario import irregularity_of
@@ -149,7 +149,7 @@ def _seeds(args: argparse.Namespace, overrides: dict) -> list[int | None]:
 
 
 def _cells(args: argparse.Namespace, out: Path, say) -> D.Cells:
-    over = _overrides(args.set)
+    over = set_overrides(args.set)
     if args.irregularity is not None:
         over["irregularity"] = args.irregularity
     if "irregularity" in over:

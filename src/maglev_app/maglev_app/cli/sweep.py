@@ -86,7 +86,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=main)
 
 
-def _overrides(items: list[str]) -> dict:
+def set_overrides(items: list[str]) -> dict:
+    """The scenario fields of ``--set FIELD=VALUE`` options (values read as YAML)."""
     out = {}
     for it in items:
         if "=" not in it:
@@ -130,7 +131,7 @@ def main(args: argparse.Namespace) -> int:
         E_factors=args.E_factors,
         duration_s=args.duration_s,
         configs=args.configs,
-        overrides=_overrides(args.set),
+        overrides=set_overrides(args.set),
     )
     out = Path(args.out)
     say = (lambda m: None) if args.quiet else (lambda m: print(m, flush=True))

@@ -69,7 +69,7 @@ def scene_model(path: str | Path | None) -> SceneModel:
     sc, source = load_scenario(path)
     mech, _magnets = build_vehicle(sc)
     rail = None
-    if sc.irregularity is not None and not sc.irregularity.is_plane:
+    if sc.irregularity is not None:  # the guideway's files are read only when needed
         span = GuidewayParams.from_params(guideway_node_params(sc)).span_m
-        rail = RailGeometry(sc.irregularity, span)
+        rail = RailGeometry.of(sc.irregularity, span)
     return SceneModel(VehicleGeometry.from_mechanics(mech), source, rail)

@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
-from maglev_app.studies.sweep import plan
+from maglev_app.studies.sweep import finished_summary, plan
 from maglev_cosim.scenario import Scenario
 
 CRITERIA = ("stable", "max_rel_gap_error", "gap_min", "carbody_aw")
@@ -161,10 +161,13 @@ class Cells:
         sc = Scenario.from_dict(spec.scenario, source=spec.base_config or "<design>")
         return sc.with_irregularity_seed(seed).replace(mode="single")
 
-    def run_dir(self, sc: Scenario, seed: int | None) -> Path:
+    def run_dir(self, sc: Scenario) -> Path:
+        """Where the run of ``sc`` is cached: named by speed, E/E0 and irregularity seed, keyed
+        by the hash of its whole record.
+        """
         rec = json.dumps(sc.record(), sort_keys=True)
         key = hashlib.sha256(rec.encode()).hexdigest()[:10]
-        tag = "" if seed is None else f"_seed{seed}"
+        tag = "" if sc.irregularity is None else f"_seed{sc.irregularity.seed}"
         return self.out / "runs" / f"v{sc.speed_kmh:g}_E{sc.E_factor:.4f}{tag}_{key}"
 
     def evaluate(self, cells: list[tuple[float, float]], pool) -> dict[tuple, list[dict]]:
@@ -173,8 +176,8 @@ class Cells:
         for cell in cells:
             for seed in self.seeds:
                 sc = self.scenario(*cell, seed)
-                d = self.run_dir(sc, seed)
-                summ = _cached_summary(d)
+                d = self.run_dir(sc)
+                summ = finished_summary(d, "direct")
                 if summ is not None:
                     self.cached += 1
                     results[(cell, seed)] = _with_dir(run_metrics(summ), d, seed)
@@ -199,13 +202,6 @@ class Cells:
 
 def _with_dir(m: dict, d: Path, seed: int | None) -> dict:
     return {**m, "seed": seed, "run_dir": str(d)}
-
-
-def _cached_summary(d: Path) -> dict | None:
-    try:
-        return json.loads((d / "summary.json").read_text())
-    except (OSError, ValueError):
-        return None
 
 
 def _run_cell(record: dict, run_dir: str) -> dict:
@@ -306,19 +302,18 @@ class Search:
         return notes
 
 
-def binding(search: Search, answer: float | None) -> tuple[str | None, Point | None]:
-    """The criterion that decides the answer (the worst one failed just beyond it) and the
-    nearest failing point.
+def binding(search: Search, answer: float | None) -> str | None:
+    """The criterion that decides the answer: the worst one failed at the nearest failing point
+    beyond it (without an answer: at the best end of the range); None when nothing failed.
     """
     if answer is None:
-        worst = search.points[search.hi if search.meets_high else search.lo]
-        return (worst.failing[0] if worst.failing else None), worst
-    beyond = [x for x in search.points if (x < answer if search.meets_high else x > answer)]
-    if not beyond:
-        return None, None
-    near = max(beyond) if search.meets_high else min(beyond)
-    p = search.points[near]
-    return (p.failing[0] if p.failing else None), p
+        p = search.points[search.hi if search.meets_high else search.lo]
+    else:
+        beyond = [x for x in search.points if (x < answer if search.meets_high else x > answer)]
+        if not beyond:
+            return None
+        p = search.points[max(beyond) if search.meets_high else min(beyond)]
+    return p.failing[0] if p.failing else None
 
 
 def as_json(obj) -> object:
@@ -439,7 +434,7 @@ def run_design(
         answer = search.run(evaluate)
         d = Design(question, {("speed_kmh" if stiff else "E_factor"): fixed}, criteria, search)
         d.answer = answer
-        d.binding, _near = binding(search, answer)
+        d.binding = binding(search, answer)
         beyond = None
         if answer is not None:
             beyond = round(answer * (0.9 if stiff else 1.1), search.digits)

@@ -29,10 +29,12 @@ from maglev_cosim.scheduler import run_single
 from .figures import _plt, _save
 
 
-def rss_mb() -> float:
-    """Resident set size of this process [MB] (Linux /proc; NaN elsewhere)."""
+def rss_mb(pid: int | str = "self") -> float:
+    """Resident set size of process ``pid`` (default: this one) [MB] (Linux /proc; NaN elsewhere
+    or when the process is gone).
+    """
     try:
-        for line in Path("/proc/self/status").read_text().splitlines():
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
             if line.startswith("VmRSS:"):
                 return float(line.split()[1]) / 1024.0
     except OSError:
