@@ -482,7 +482,10 @@ def main(argv: list[str] | None = None) -> int:
     summ = summarise(demo, rc, before)
     summ["interrupted"] = interrupted
     summ["netns_after"] = after = netns.namespaces()
+    # unchanged: nothing else changed them meanwhile; left: what this demo did not remove
     summ["netns_unchanged"] = after == before
+    summ["netns_tag"] = demo.tag
+    summ["netns_left"] = netns.left_behind(demo.tag)
     if (args.out / "run.mcap").exists() and not interrupted:
         summ.update(compare_with_single(args.out))
     (args.out / "summary.json").write_text(json.dumps(summ, indent=2, default=str))
@@ -494,7 +497,7 @@ _PRINTED = (
     "status", "error", "completed_steps", "hosts", "router_endpoint", "tls",
     "unauthenticated_client_refused", "partition", "delay", "real_time_factor",
     "matches_single_mode", "mcap_complete", "mcap_steps_per_topic", "netns_unchanged",
-    "stopped_by_demo", "interrupted",
+    "netns_left", "stopped_by_demo", "interrupted",
 )  # fmt: skip
 
 

@@ -34,6 +34,16 @@ def namespaces() -> list[str]:
     return sorted(line.split()[0] for line in out.splitlines() if line.strip())
 
 
+def prefix(tag: str) -> str:
+    """The name prefix of every namespace a demo with ``tag`` creates."""
+    return f"mg{tag}-"
+
+
+def left_behind(tag: str) -> list[str]:
+    """The namespaces of the demo with ``tag`` that still exist (after its clean-up: none)."""
+    return [ns for ns in namespaces() if ns.startswith(prefix(tag))]
+
+
 def check_allowed() -> None:
     """NetnsError with the reason unless this process can create network namespaces."""
     if os.geteuid() != 0:
@@ -83,7 +93,7 @@ def create(tag: str, names: list[str]) -> Net:
     """A switch namespace with a bridge and one host namespace per name, each with ``eth0`` at
     ``SUBNET.(FIRST_HOST + i)/24`` and ``lo`` up.  On failure everything created is removed.
     """
-    net = Net(tag, f"mg{tag}-switch")
+    net = Net(tag, f"{prefix(tag)}switch")
     try:
         _add_ns(net, net.switch_ns)
         _ip("-n", net.switch_ns, "link", "add", "br0", "type", "bridge")
@@ -103,7 +113,7 @@ def _add_ns(net: Net, ns: str) -> None:
 
 
 def _add_host(net: Net, i: int, name: str) -> None:
-    ns = f"mg{net.tag}-{name}"
+    ns = f"{prefix(net.tag)}{name}"
     _add_ns(net, ns)
     a, b = f"mg{net.tag}h{i}", f"mg{net.tag}s{i}"  # <= 15 characters
     _ip("link", "add", a, "type", "veth", "peer", "name", b)
