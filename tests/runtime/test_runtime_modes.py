@@ -49,8 +49,8 @@ def unstable_runs(tmp_path_factory):
 
 
 #: the stable scenario with a computation delay of two steps (the default is one), noisy,
-#: quantised gap sensors (seeded) and the packaged irregular guideway (the front starts on beam 1,
-#: past the irregularity's fade-in)
+#: quantised gap sensors (seeded), the packaged irregular guideway (the front starts on beam 1,
+#: past the irregularity's fade-in) and the fine, pole-resolved magnet model
 DELAYED = {
     **STABLE,
     "control_delay_steps": 2,
@@ -60,6 +60,7 @@ DELAYED = {
     "sensor_seed": 7,
     "irregularity": "tve",
     "x_front_start_m": 30.0,
+    "magnet_model": "fine",
 }
 
 
@@ -217,7 +218,33 @@ def test_delayed_run_processes_equals_single_equals_direct(delayed_runs, stable_
     # the first two steps apply the equilibrium voltage, the same in both runs
     np.testing.assert_array_equal(d["voltage_v"][:1], d1["voltage_v"][:1])
     _assert_rail_is_elastic_plus_geometry(run, sa)
+    _assert_forces_at_the_poles(run, sa)
     print(f"\ndelayed run (2 steps): {n} steps, max rel gap error {sa['max_rel_gap_error']}")
+
+
+def _assert_forces_at_the_poles(run, summary):
+    """Fine magnet model: /vehicle/pole_forces carries 6 forces per half magnet at the poles,
+    their sums are /vehicle/magnet_force_fap, and the guideway's nodal loads are those of the
+    pole forces (eq. 4–5), not of the half-magnet sums at the FAPs."""
+    assert summary["magnet_model"] == "fine"
+    poles, hm = run.joint_state(T.T_POLE_FORCE), run.joint_state(T.T_FORCE)
+    assert poles.effort.shape[1] == 6 * hm.effort.shape[1] == 288
+    np.testing.assert_allclose(
+        poles.effort.reshape(len(poles.effort), 48, 6).sum(axis=2), hm.effort, rtol=1e-12
+    )
+    np.testing.assert_allclose(np.diff(poles.position[0].reshape(48, 6), axis=1), -0.258)
+    sc = Scenario.from_record(summary["scenario"], source="summary")
+    from maglev_cosim.roles import build_roles
+
+    gsub = build_roles(sc).guideway.sub
+    ring, loads = run.joint_state(T.T_RING), run.joint_state(T.T_NODAL_LOADS)
+    k = len(loads.effort) - 1
+    # the ring has not moved on in this short run: the start's beams are the recorded ones
+    np.testing.assert_array_equal(ring.position[k].astype(np.int64), gsub.gw.beam_ids)
+    want = gsub.nodal_loads(poles.position[k], poles.effort[k]).reshape(-1)
+    np.testing.assert_allclose(loads.effort[k], want, rtol=1e-12, atol=1e-9)
+    coarse = gsub.nodal_loads(hm.position[k], hm.effort[k]).reshape(-1)
+    assert np.abs(coarse - want).max() > 1.0  # N: the pole forces load the beams differently
 
 
 def _assert_rail_is_elastic_plus_geometry(run, summary):

@@ -144,6 +144,7 @@ def summary_from_mcap(path: str | Path, mech: VehicleMechanics | None = None) ->
                 n: {key: _num(val) for key, val in v.items()} for n, v in sorted(diags.items())
             },
             "mode": sc.mode,
+            "magnet_model": sc.magnet_model,
             "scenario": sc.to_dict(),
             "recorded_steps": int(k),
         }

@@ -35,6 +35,7 @@ from maglev_interfaces.topics import (
 )
 from maglev_params.ros_params import DEFAULT, WILDCARD_NODE, NodeParams
 from maglev_vehicle.magnet import MagnetModel
+from maglev_vehicle.magnet_fine import magnet_model
 from maglev_vehicle.magnet_params import MagnetParams
 from maglev_vehicle.magnet_params import param_names as magnet_param_names
 from maglev_vehicle.mechanics import (
@@ -54,6 +55,8 @@ class RunShape:
     h_ns: int
     n_steps: int
     n_groups: int
+    #: the scenario's magnet model (it decides the force topics: maglev_interfaces.topics)
+    magnet_model: str = "coarse"
 
     @property
     def node_names(self) -> list[str]:
@@ -115,7 +118,11 @@ def build_vehicle(sc: Scenario) -> tuple[VehicleMechanics, MagnetModel]:
     """The vehicle mechanics and the magnet model of every half magnet."""
     params = vehicle_node_params(sc)
     mech = VehicleMechanics.from_node_params(params)
-    magnets = MagnetModel(MagnetParams.from_node_params(params), list(mech.half_magnet_kind))
+    magnets = magnet_model(
+        sc.magnet_model, MagnetParams.from_node_params(params), list(mech.half_magnet_kind)
+    )
+    if magnets.model == "fine":  # the poles must lie on their magnets
+        mech.point_rows(magnets.pole_owner, magnets.pole_offset_m)
     return mech, magnets
 
 
@@ -187,7 +194,7 @@ def build_groups(sc: Scenario, mech: VehicleMechanics) -> list[np.ndarray]:
 
 def shape_of(sc: Scenario, mpc_params: MPCParams, n_groups: int) -> RunShape:
     h = step_size(sc, mpc_params)
-    return RunShape(h, h_ns_of(h), int(round(sc.duration_s / h)), n_groups)
+    return RunShape(h, h_ns_of(h), int(round(sc.duration_s / h)), n_groups, sc.magnet_model)
 
 
 def control_delay_samples(models: RunModels) -> int:

@@ -69,13 +69,14 @@ class _CoupledPlant:
         return np.where(on, slot, 0), on, shp, slope
 
     def x_fap(self, t: float) -> np.ndarray:
-        return self.vsub.x_front0 + self.vsub.v * t + self.mech.fap_x_m
+        """X [m] of the magnet force points at t: the FAPs, or the fine model's poles."""
+        return self.vsub.x_front0 + self.vsub.v * t + self.vsub.force_x_m
 
     def rhs(self, t: float, y: np.ndarray, u: np.ndarray) -> np.ndarray:
         q, qd, phi, gq, gqd = self.unpack(y)
         x = self.x_fap(t)
         if self.rigid:
-            w = wdot = np.zeros(self.nh)
+            w = wdot = np.zeros(len(x))
         else:
             s, on, shp, slope = self._modal_at(x)
             w = np.einsum("mn,mn->m", shp, gq[s]) * on

@@ -106,7 +106,7 @@ class VehicleRole:
         self.monitor.check(vo)
         return {
             MEASUREMENTS: Measurements(k, vo.gap_gmu_m, vo.zdd_gmu_m_s2, vo.current_a),
-            FORCES: GuidewayForces(k, vo.x_fap_m, vo.speed_m_s, vo.force_n),
+            FORCES: GuidewayForces(k, vo.x_force_m, vo.speed_m_s, vo.force_point_n),
         }
 
     def advance(self, k: int, inputs: Signals) -> Signals:

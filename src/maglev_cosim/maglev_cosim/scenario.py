@@ -19,6 +19,7 @@ import yaml
 
 from maglev_guideway.irregularity import Irregularity, load_profile
 from maglev_params.checks import check_number
+from maglev_vehicle.magnet_fine import MAGNET_MODELS
 
 #: the packaged scenario files of the paper's cases (``paper_v<speed>.yaml``)
 SCENARIO_DIR = Path(__file__).resolve().parent / "config" / "scenarios"
@@ -213,6 +214,9 @@ class Scenario:
     #: maglev_guideway.irregularity): a mapping of its fields, a profile file or packaged
     #: profile name (read when the scenario is), or none (the paper's plane beams)
     irregularity: Irregularity | None = None
+    #: the magnet model: "coarse" (one force and one ODE per half magnet, the paper's runs) or
+    #: "fine" (a force at every pole from a pole-resolved reluctance network; docs/magnet.md)
+    magnet_model: str = "coarse"
     #: safe gap window; leaving it marks the run unstable
     gap_safe_min_m: float = 0.003
     gap_safe_max_m: float = 0.020
@@ -356,6 +360,7 @@ class Scenario:
         for name, allowed in (
             ("guideway", GUIDEWAY_KINDS),
             ("approach", APPROACHES),
+            ("magnet_model", MAGNET_MODELS),
             ("mode", MODES),
         ):
             if getattr(self, name) not in allowed:

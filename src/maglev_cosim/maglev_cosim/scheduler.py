@@ -199,6 +199,7 @@ def make_summary(res: RunResult) -> dict:
                 "failures": int(sum(c.get("failures", 0) for c in res.controller_stats)),
             },
             "mode": "direct",
+            "magnet_model": sc.magnet_model,
             "scenario": sc.to_dict(),
         }
     )

@@ -7,6 +7,7 @@ table below says what position/velocity/effort carry on each topic (SI units).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 from maglev_interfaces import msgs
@@ -48,6 +49,7 @@ T_RAIL_GMU = "/vehicle/rail_deflection_gmu"
 T_RAIL_FAP = "/vehicle/rail_deflection_fap"
 T_STATE = "/vehicle/state"
 T_FLUX = "/vehicle/magnet_flux"
+T_POLE_FORCE = "/vehicle/pole_forces"
 
 #: node names of the roles (a controller group g runs as ``controller_node_<g>``)
 GUIDEWAY_NODE, VEHICLE_NODE, CONTROLLER_NODE = "guideway_node", "vehicle_node", "controller_node"
@@ -209,11 +211,36 @@ def voltage_topic_spec(group: int) -> TopicSpec:
     )
 
 
-def run_topics(n_groups: int) -> list[TopicSpec]:
+#: the fine magnet model's force points: one per pole; it carries the forces to the guideway
+POLE_FORCE_SPEC = TopicSpec(
+    T_POLE_FORCE,
+    JS,
+    _V,
+    (_G, *_REC),
+    "names <half magnet>/p<k> (fine magnet model): position = pole x [m], velocity = its speed "
+    "[m/s], effort = pole force [N] (attractive, ≥ 0)",
+    "vehicle.output",
+    FORCES,
+)
+MAGNET_MODELS = ("coarse", "fine")
+
+
+def run_topics(n_groups: int, magnet_model: str = "coarse") -> list[TopicSpec]:
     """Every data topic of a run with ``n_groups`` controller groups (each carries one message per
     step).
+
+    With the fine magnet model the forces reach the guideway per pole on
+    :data:`T_POLE_FORCE`; :data:`T_FORCE` then carries each half magnet's sum of its pole
+    forces, for observation and recording.
     """
-    return TOPIC_TABLE + [voltage_topic_spec(g) for g in range(n_groups)]
+    if magnet_model not in MAGNET_MODELS:
+        raise ValueError(f"magnet_model = {magnet_model!r}; allowed: {list(MAGNET_MODELS)}")
+    table = list(TOPIC_TABLE)
+    if magnet_model == "fine":
+        i = next(i for i, t in enumerate(table) if t.name == T_FORCE)
+        table[i] = dataclasses.replace(table[i], subscribers=_REC, signal=None)
+        table.insert(i + 1, POLE_FORCE_SPEC)
+    return table + [voltage_topic_spec(g) for g in range(n_groups)]
 
 
 #: which JointState vectors each topic fills
@@ -232,6 +259,7 @@ FIELDS = {
     T_RAIL_FAP: ("position", "velocity"),
     T_STATE: ("position", "velocity", "effort"),
     T_FLUX: ("position",),
+    T_POLE_FORCE: ("position", "velocity", "effort"),
 }
 VOLTAGE_FIELDS = ("position",)
 

@@ -46,7 +46,7 @@ class RoleNode:
     ) -> None:
         self.role = role
         self.layout = TopicLayout(models)
-        table = T.run_topics(len(models.groups))
+        table = T.run_topics(len(models.groups), models.shape.magnet_model)
         specs = phases_of(role.role)
         consumed = {s for p in specs for s in p.consumes}
         inputs = [t for t in table if t.signal in consumed]

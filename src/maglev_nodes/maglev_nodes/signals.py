@@ -44,6 +44,12 @@ class TopicLayout:
         for g, idx in enumerate(self.groups):
             self._names[T.t_voltage(g)] = [hm[i] for i in idx]
         self._hm = hm
+        #: the topic that carries the forces to the guideway (per pole with the fine model)
+        self.force_topic = T.T_FORCE
+        if models.magnets.model == "fine":
+            self.force_topic = T.T_POLE_FORCE
+            owner, start = models.magnets.pole_owner, models.magnets.pole_start
+            self._names[T.T_POLE_FORCE] = [f"{hm[j]}/p{p - start[j]}" for p, j in enumerate(owner)]
 
     def names(self, topic: str) -> list[str]:
         """Joint names of ``topic`` (the half magnets' names where not stated otherwise)."""
@@ -89,7 +95,7 @@ def decode_measurements(data: dict[str, Any], k: int, layout: TopicLayout) -> Me
 
 
 def decode_forces(data: dict[str, Any], k: int, layout: TopicLayout) -> GuidewayForces:
-    m = data[T.T_FORCE]
+    m = data[layout.force_topic]
     v = float(m.velocity[0]) if len(m.velocity) else 0.0
     return GuidewayForces(k, np.asarray(m.position), v, np.asarray(m.effort))
 
@@ -173,6 +179,9 @@ ENCODERS: dict[str, Callable] = {
         )
     ),
     T.T_FLUX: _vehicle(lambda vo, mech: (vo.flux,)),
+    T.T_POLE_FORCE: _vehicle(
+        lambda vo, mech: (vo.x_force_m, np.full(len(vo.x_force_m), vo.speed_m_s), vo.force_point_n)
+    ),
 }
 #: topics encoded before their phase's role method runs (they describe the state it changes)
 BEFORE_PHASE = frozenset({T.T_NODAL_LOADS})

@@ -33,14 +33,14 @@ from maglev_runtime.recording.mcap_writer import McapRunWriter
 NODE_NAME = "sim_clock"
 
 
-def step_topics(n_groups: int) -> list[tuple[str, str]]:
+def step_topics(n_groups: int, magnet_model: str = "coarse") -> list[tuple[str, str]]:
     """Topics that carry exactly one message per step (what the recorder checks step by step)."""
-    return [(s.name, s.msg_type) for s in T.run_topics(n_groups)]
+    return [(s.name, s.msg_type) for s in T.run_topics(n_groups, magnet_model)]
 
 
-def recorded_topics(n_groups: int) -> list[tuple[str, str]]:
+def recorded_topics(n_groups: int, magnet_model: str = "coarse") -> list[tuple[str, str]]:
     """Everything a run records: the per-step topics, /diagnostics and /clock."""
-    return step_topics(n_groups) + [
+    return step_topics(n_groups, magnet_model) + [
         (TOPIC_DIAGNOSTICS, msgs.DIAGNOSTIC_ARRAY),
         ("/clock", msgs.CLOCK),
     ]
@@ -57,7 +57,7 @@ def open_recorder(
         return LockstepRecorder(
             bus,
             writer,
-            step_topics(shape.n_groups),
+            step_topics(shape.n_groups, shape.magnet_model),
             [(TOPIC_DIAGNOSTICS, msgs.DIAGNOSTIC_ARRAY)],
             shape.h_ns,
         )

@@ -56,10 +56,39 @@ def vehicle_info(mech: VehicleMechanics, magnets, per_half_magnet: bool = True) 
     """
     return {
         **model_section(mech, per_half_magnet),
+        "magnet_model": magnet_model_section(mech, magnets),
         "equilibrium": equilibrium_section(mech, magnets, per_half_magnet),
         "suspension_frequencies_hz": suspension_section(mech),
         "open_loop_unstable_poles": open_loop_section(mech, magnets),
     }
+
+
+def magnet_model_section(mech: VehicleMechanics, magnets) -> dict:
+    """Which magnet model, and for the fine one its poles: count, per kind, pitch, x of the
+    poles relative to their half magnet's FAP [m] (front to rear).
+    """
+    out: dict = {"name": getattr(magnets, "model", "coarse")}
+    if out["name"] != "fine":
+        out["force_points"] = "one per half magnet, at its FAP"
+        return out
+    kinds = mech.half_magnet_kind
+    first = {k: kinds.index(k) for k in dict.fromkeys(kinds)}
+    st = magnets.pole_start
+    out.update(
+        {
+            "force_points": "one per pole",
+            "poles": int(magnets.n_poles),
+            "poles_per_half_magnet": {
+                k: int(magnets.poles_per_half_magnet[j]) for k, j in first.items()
+            },
+            "pole_pitch_m": {k: magnets.params.kind(k).pole_pitch_m for k in first},
+            "pole_offset_from_fap_m": {
+                k: [round(float(v), 6) for v in magnets.pole_offset_m[st[j] : st[j + 1]]]
+                for k, j in first.items()
+            },
+        }
+    )
+    return out
 
 
 def _magnet_kinds(mech: VehicleMechanics) -> dict[int, str]:
@@ -230,6 +259,9 @@ def format_text(info: dict) -> str:
         f"half magnets      {info['half_magnets']} ({info['half_magnets_by_kind']['standard']} "
         "standard, "
         f"{info['half_magnets_by_kind']['bow']} bow)",
+        f"magnet model      {info['magnet_model']['name']}: forces "
+        f"{info['magnet_model']['force_points']}"
+        + (f" ({info['magnet_model']['poles']} poles)" if "poles" in info["magnet_model"] else ""),
         f"mass              {info['total_mass_kg'] / 1e3:.2f} t (empty "
         f"{info['empty_mass_kg'] / 1e3:.2f} t, payload "
         f"factor {info['payload_factor']}); length {info['length_m']:.3f} m",

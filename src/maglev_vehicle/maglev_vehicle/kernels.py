@@ -47,6 +47,7 @@ from .magnet import (
     ROW_U_MAX,
     MagnetConstants,
 )
+from .magnet_fine import FineConstants, pole_network
 from .mechanics import CSRMatrix, MechanicsCSR
 
 
@@ -57,8 +58,8 @@ class RhsOutputs(NamedTuple):
     ----------
     qdd : (n,) q̈ [m/s², rad/s²]
     phid : (n_hm,) dΦ/dt [Wb/s]
-    F : (n_hm,) magnet forces [N]
-    s, sd : (n_hm,) air gap at the FAPs [m] and its rate [m/s]
+    F : (n_f,) magnet forces at the force application points (FAPs or poles) [N]
+    s, sd : (n_f,) air gap at the force points [m] and its rate [m/s]
     cur : (n_hm,) coil currents [A] if ``u_current`` has n_hm entries, else not written (may be
         empty)
     """
@@ -80,6 +81,30 @@ def plain(struct) -> tuple:
 def _mechanics(m):
     """:class:`MechanicsCSR` from itself or from its plain nested tuple."""
     return MechanicsCSR(CSRMatrix(*m[0]), CSRMatrix(*m[1]), CSRMatrix(*m[2]), m[3], m[4])
+
+
+@njit(cache=True)
+def _coil(j, H, u, u_current, i_max, pm, eddy, want_i, phid, cur):
+    """The coil of half magnet j driven to the static MMF ``H`` [A]: flux rate ``phid[j]`` and
+    (if ``want_i``) current ``cur[j]``, with the chopper's voltage and current limits.
+    """
+    uj = u[j]
+    if i_max >= 0.0:
+        i_s = H / pm[ROW_TURNS, j]
+        hold = pm[ROW_R, j] * min(max(i_s, 0.0), i_max)
+        if i_s <= 0.0:
+            uj = max(uj, hold)
+        if i_s >= i_max:
+            uj = min(uj, hold)
+    umax = pm[ROW_U_MAX, j]
+    uc = min(max(uj, -umax), umax)
+    phid[j] = (pm[ROW_TURNS, j] * uc - pm[ROW_R, j] * H) / pm[ROW_DEN, j]
+    if want_i:
+        if eddy:
+            ucc = min(max(u_current[j], -umax), umax)
+            cur[j] = (pm[ROW_TURNS, j] * H + pm[ROW_EDDY_G, j] * ucc) / pm[ROW_DEN, j]
+        else:
+            cur[j] = H / pm[ROW_TURNS, j]
 
 
 @njit(cache=True)
@@ -114,42 +139,62 @@ def magnets(phi, s, u, i_max, mag, u_current, F, phid, cur):
             den = 1.0 + c_b * x + x**n1 * x
             mur = 1.0 + (mu_i1 + c_a * x) / den
             H = H + pm[ROW_IRON_LENGTH, j] * (b / (MU0 * mur))
-        uj = u[j]
-        if i_max >= 0.0:
-            i_s = H / pm[ROW_TURNS, j]
-            hold = pm[ROW_R, j] * min(max(i_s, 0.0), i_max)
-            if i_s <= 0.0:
-                uj = max(uj, hold)
-            if i_s >= i_max:
-                uj = min(uj, hold)
-        umax = pm[ROW_U_MAX, j]
-        uc = min(max(uj, -umax), umax)
-        phid[j] = (pm[ROW_TURNS, j] * uc - pm[ROW_R, j] * H) / pm[ROW_DEN, j]
-        if want_i:
-            if mag.eddy:
-                ucc = min(max(u_current[j], -umax), umax)
-                cur[j] = (pm[ROW_TURNS, j] * H + pm[ROW_EDDY_G, j] * ucc) / pm[ROW_DEN, j]
-            else:
-                cur[j] = H / pm[ROW_TURNS, j]
+        _coil(j, H, u, u_current, i_max, pm, mag.eddy, want_i, phid, cur)
 
 
 @njit(cache=True)
-def rhs(y2, phi, u, w_fap, wdot_fap, acc_ext, u_current, i_max, mech, mag, out):
+def magnets_fine(phi, s, u, i_max, mag, fine, u_current, F, phid, cur, diag):
+    """The fine model (:mod:`maglev_vehicle.magnet_fine`): pole forces ``F`` (n_poles,) from
+    the pole gaps ``s`` (n_poles,), and per half magnet ``phid``, ``cur`` as :func:`magnets`.
+
+    ``diag`` (2,) accumulates the half magnets whose pole network did not converge (``diag[0]``)
+    and keeps the most Newton iterations of one solve (``diag[1]``).  A half magnet that did not
+    converge gets non-finite forces and flux rate, which the run policy reports as divergence
+    (only far outside the operating range: no failure in 3000 random states with gaps 0.5–45 mm
+    and fluxes up to 6x nominal, test_vehicle_magnet_fine.py).
+    """
+    n = phi.shape[0]
+    n_p = s.shape[0]
+    want_i = u_current.shape[0] == n
+    bh = np.array([mag.b_mu_max_t, mag.c_a, mag.c_b, mag.mu_i_minus_1, mag.n_exp_minus_1])
+    flux, V = np.empty(n_p), np.empty(n_p)
+    i_m, iters = np.empty(n), np.empty(n, dtype=np.int64)
+    pole_network(
+        phi, s, fine, mag.gap_min_m, mag.gap_max_m, mag.saturation, bh, F, flux, V, i_m, iters
+    )
+    pm = mag.per_magnet
+    for j in range(n):
+        diag[1] = max(diag[1], float(iters[j]))
+        _coil(j, pm[ROW_TURNS, j] * i_m[j], u, u_current, i_max, pm, mag.eddy, want_i, phid, cur)
+        if iters[j] < 0:
+            diag[0] += 1.0
+            phid[j] = np.nan
+            for k in range(fine.pole_start[j], fine.pole_start[j + 1]):
+                F[k] = np.nan
+
+
+@njit(cache=True)
+def rhs(y2, phi, u, w_fap, wdot_fap, acc_ext, u_current, i_max, mech, mag, fine, diag, out):
     """Vehicle + magnet right-hand side for y2 = [q; q'] (2 n,); writes ``out`` (RhsOutputs).
 
-    phi : (n_hm,) flux [Wb]; u : (n_hm,) voltages [V]; w_fap, wdot_fap : (n_hm,) rail deflection
-    [m] and its rate along the FAP [m/s]; acc_ext : (n,) external accelerations M⁻¹ f_ext, or
-    empty for none; u_current : voltage of the returned current (see :func:`magnets`), or empty;
-    i_max : chopper current limit [A] (< 0: none); mech : MechanicsCSR; mag : MagnetConstants.
+    The magnet forces act at the mechanics' force application points (``mech.C_fap``, n_f
+    rows): the FAPs (coarse model, n_f = n_hm) or the poles (fine model, ``fine`` not empty).
+    phi : (n_hm,) flux [Wb]; u : (n_hm,) voltages [V]; w_fap, wdot_fap : (n_f,) rail deflection
+    [m] and its rate at the force points [m/s]; acc_ext : (n,) external accelerations M⁻¹ f_ext,
+    or empty for none; u_current : voltage of the returned current (see :func:`magnets`), or
+    empty; i_max : chopper current limit [A] (< 0: none); mech : MechanicsCSR; mag :
+    MagnetConstants; fine : FineConstants (empty pole_start: coarse); diag : (2,) see
+    :func:`magnets_fine`.
     """
     mech = _mechanics(mech)
     mag = MagnetConstants(*mag)
+    fine = FineConstants(*fine)
     out = RhsOutputs(*out)
     C, B, KD, F0 = mech.C_fap, mech.force_to_acc, mech.stiffness_damping, mech.F0_n
     s, sd, F, qdd = out.s, out.sd, out.F, out.qdd
-    n_hm = C.indptr.shape[0] - 1
+    n_f = C.indptr.shape[0] - 1
     n = y2.shape[0] // 2
-    for j in range(n_hm):
+    for j in range(n_f):
         a = 0.0
         b = 0.0
         for p in range(C.indptr[j], C.indptr[j + 1]):
@@ -157,7 +202,10 @@ def rhs(y2, phi, u, w_fap, wdot_fap, acc_ext, u_current, i_max, mech, mag, out):
             b += C.data[p] * y2[n + C.indices[p]]
         s[j] = mech.s_des_m + a - w_fap[j]
         sd[j] = b - wdot_fap[j]
-    magnets(phi, s, u, i_max, mag, u_current, F, out.phid, out.cur)
+    if fine.pole_start.shape[0] > 0:
+        magnets_fine(phi, s, u, i_max, mag, fine, u_current, F, out.phid, out.cur, diag)
+    else:
+        magnets(phi, s, u, i_max, mag, u_current, F, out.phid, out.cur)
     have_ext = acc_ext.shape[0] == n
     for i in range(n):
         a = 0.0
@@ -171,25 +219,26 @@ def rhs(y2, phi, u, w_fap, wdot_fap, acc_ext, u_current, i_max, mech, mag, out):
 
 
 @njit(cache=True)
-def rk4(y, u, w0, wdot, dt, substeps, acc_ext, i_max, mech, mag):  # noqa: C901 - one compiled loop nest: a call per iteration costs time (measured)
+def rk4(y, u, w0, wdot, dt, substeps, acc_ext, i_max, mech, mag, fine, diag):  # noqa: C901 - one compiled loop nest: a call per iteration costs time (measured)
     """``substeps`` RK4 steps of the stacked state y = [q, q', Phi] (returns the new y).
 
     The rail at the FAPs moves linearly from ``w0`` with rate ``wdot`` (the coupling's
     extrapolation).  ``acc_ext`` is (3 * substeps, n) external accelerations at the stage times
     (t, t + dt/2, t + dt of each substep), or (0, 0) for none.  The voltages ``u`` are held
-    (zero-order hold); ``i_max``, ``mech``, ``mag`` as in :func:`rhs`.
+    (zero-order hold); ``i_max``, ``mech``, ``mag``, ``fine``, ``diag`` as in :func:`rhs`; the
+    rail ``w0``, ``wdot`` is that at the force points.
     """
     mech = _mechanics(mech)
-    mag = MagnetConstants(*mag)
-    n_hm = mech.C_fap.indptr.shape[0] - 1
+    n_f = mech.C_fap.indptr.shape[0] - 1
     n = mech.force_to_acc.indptr.shape[0] - 1
     m = y.shape[0]
+    n_hm = m - 2 * n
     none = np.empty(0)
     have_ext = acc_ext.shape[0] > 0
     out = RhsOutputs(
-        np.empty(n), np.empty(n_hm), np.empty(n_hm), np.empty(n_hm), np.empty(n_hm), none
+        np.empty(n), np.empty(n_hm), np.empty(n_f), np.empty(n_f), np.empty(n_f), none
     )
-    w = np.empty(n_hm)
+    w = np.empty(n_f)
     ks = np.empty((4, m))
     ys = np.empty(m)
     for j in range(substeps):
@@ -202,7 +251,7 @@ def rk4(y, u, w0, wdot, dt, substeps, acc_ext, i_max, mech, mag):  # noqa: C901 
                 for i in range(m):
                     ys[i] = y[i] + c * dt * ks[st - 1, i]
             # the rail of the stage: w0 + wdot (stage time - t_k)
-            for i in range(n_hm):
+            for i in range(n_f):
                 wa = w0[i] + wdot[i] * (j * dt)
                 if st == 0:
                     w[i] = wa
@@ -213,7 +262,7 @@ def rk4(y, u, w0, wdot, dt, substeps, acc_ext, i_max, mech, mag):  # noqa: C901 
             ext = none
             if have_ext:
                 ext = acc_ext[3 * j + (0 if st == 0 else (2 if st == 3 else 1))]
-            rhs(ys[: 2 * n], ys[2 * n :], u, w, wdot, ext, none, i_max, mech, mag, out)
+            rhs(ys[: 2 * n], ys[2 * n :], u, w, wdot, ext, none, i_max, mech, mag, fine, diag, out)
             for i in range(n):
                 ks[st, i] = ys[n + i]
                 ks[st, n + i] = out.qdd[i]

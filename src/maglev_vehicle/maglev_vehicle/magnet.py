@@ -161,6 +161,9 @@ class MagnetModel:
     broadcast); outputs are ``(n,)`` arrays.  The state is the core flux ``Φ`` [Wb].
     """
 
+    #: the scenario's name of this model (field ``magnet_model``)
+    model = "coarse"
+
     def __init__(self, params: MagnetParams, kinds: Sequence[str]):
         kinds = list(kinds)
         if not kinds:

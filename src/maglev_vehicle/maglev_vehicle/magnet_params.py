@@ -106,6 +106,9 @@ class MagnetKindParams:
     eddy_time_constant_s : float
         Eddy-current time constant ``tau_e = G_e / R_m`` at the reference gap with ideal gap
         reluctance ``R_m = 2 s_ref / (mu0 A)`` [s]; defines the eddy conductance ``G_e`` [S].
+    pole_pitch_m : float
+        Distance of neighbouring poles along the magnet [m]; only the fine, pole-resolved model
+        (:mod:`maglev_vehicle.magnet_fine`) places forces at the poles, centred on the FAP.
     """
 
     poles: int
@@ -119,6 +122,7 @@ class MagnetKindParams:
     fringe_reach_m: float
     leakage_length_m: float
     eddy_time_constant_s: float
+    pole_pitch_m: float
 
     def validate(self, prefix: str) -> None:
         """Raise ``ValueError`` for an invalid field; ``prefix`` is e.g. ``'standard'``."""
@@ -139,6 +143,7 @@ class MagnetKindParams:
         _check_range(f"{prefix}.fringe_reach_m", self.fringe_reach_m, 0.0, 1.0, lo_open=True)
         _check_range(f"{prefix}.leakage_length_m", self.leakage_length_m, 0.0, 10.0)
         _check_range(f"{prefix}.eddy_time_constant_s", self.eddy_time_constant_s, 0.0, 1.0)
+        _check_range(f"{prefix}.pole_pitch_m", self.pole_pitch_m, 0.0, 2.0, lo_open=True)
 
     @property
     def turns(self) -> int:

@@ -365,15 +365,47 @@ class VehicleMechanics:
         """q̈ = M⁻¹ (C_fapᵀ (F0 − F) − D q̇ − K q) [m/s², rad/s²], shape (n_dof,)."""
         return self._B @ (self.F0 - F) - self._A_D @ qd - self._A_K @ q
 
-    def kernel_matrices(self) -> MechanicsCSR:
-        """The matrices of :meth:`accelerations` in CSR form for the compiled step."""
+    def kernel_matrices(
+        self, C_points: np.ndarray | None = None, F0_points: np.ndarray | None = None
+    ) -> MechanicsCSR:
+        """The matrices of :meth:`accelerations` in CSR form for the compiled step.
+
+        ``C_points`` (n_f, n_dof) and ``F0_points`` (n_f,) put the magnet forces at other force
+        application points than the FAPs (the fine model's poles, :meth:`point_rows`); their
+        equilibrium forces must have the FAPs' resultants.
+        """
+        C = self.C_fap if C_points is None else np.asarray(C_points, float)
+        F0 = self.F0 if F0_points is None else np.asarray(F0_points, float)
+        B = self._B if C_points is None else self._m_inv[:, None] * C.T
         return MechanicsCSR(
-            CSRMatrix.from_dense(self.C_fap),
-            CSRMatrix.from_dense(self._B),
+            CSRMatrix.from_dense(C),
+            CSRMatrix.from_dense(B),
             CSRMatrix.from_dense(np.hstack([self._A_K, self._A_D])),
-            np.ascontiguousarray(self.F0, dtype=float),
+            np.ascontiguousarray(F0, dtype=float),
             float(self.s_des_m),
         )
+
+    def point_rows(self, half_magnet: np.ndarray, offset_m: np.ndarray) -> np.ndarray:
+        """Kinematic rows (n_points, n_dof) of points ``offset_m`` [m] ahead of the FAP of
+        ``half_magnet`` on its magnet body: z = s_des + rows @ q.
+
+        Raises ValueError for a point off its magnet body (beyond half its length).
+        """
+        hm = np.asarray(half_magnet, dtype=int)
+        x = self.fap_x_m[hm] + np.asarray(offset_m, float)
+        bodies = self.topology.bodies
+        rows = np.empty((len(hm), self.n_dof))
+        for i, (j, xi) in enumerate(zip(hm, x)):
+            body = bodies[self.half_magnet_magnet[j]]
+            if abs(xi - body.x_m) > 0.5 * body.length_m + 1e-9:
+                raise ValueError(
+                    f"half magnet {self.half_magnet_names[j]}: a pole at {xi - body.x_m:+.3f} m "
+                    f"from its magnet's centre lies off the magnet ({body.length_m} m long); "
+                    "allowed: poles x pole_pitch_m within the half magnet "
+                    "(vehicle_node magnet.<kind>.pole_pitch_m)"
+                )
+            rows[i] = _row(self.half_magnet_magnet[j], xi, body.x_m, self.n_dof)
+        return rows
 
     def solve_mass(self, f: np.ndarray) -> np.ndarray:
         """M⁻¹ f for a generalised force f (n_dof,) [N, N m]."""

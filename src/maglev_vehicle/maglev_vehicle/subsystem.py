@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import kernels
+from .magnet_fine import no_fine_constants
 
 G = 9.81
 
@@ -49,6 +50,10 @@ class VehicleOutputs:
     flux: np.ndarray
     qdd: np.ndarray
     carbody_acc_m_s2: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: the magnet forces where they act: x [m] and force [N] of every force application point,
+    #: the FAPs (coarse magnet model: = x_fap_m, force_n) or the poles (fine model), (n_f,)
+    x_force_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    force_point_n: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
 class VehicleSubsystem:
@@ -57,7 +62,8 @@ class VehicleSubsystem:
     Parameters
     ----------
     mech : VehicleMechanics
-    magnets : MagnetModel (one state per half magnet)
+    magnets : MagnetModel (one state per half magnet); a FineMagnetModel puts the forces at
+        its poles (``magnets.model == 'fine'``), else they act at the FAPs
     speed_m_s : constant train speed [m/s]
     h_s : macro step [s]; ``substeps`` RK4 steps per macro step
     x_front0_m : x of the train's front end at t = 0
@@ -100,19 +106,43 @@ class VehicleSubsystem:
         self.u_eq = self.u_prev.copy()
         self.k = 0
         self._loads = self._section_load_vectors(section_loads)
-        self._rail_k = None  # (w_fap, wdot_fap) at t_k, from the last output()
-        # the kernels' model arguments, formed once: chopper limit (< 0: none), mechanics, magnets
-        self._kernel_model = (
-            -1.0 if self.i_max is None else self.i_max,
-            kernels.plain(mech.kernel_matrices()),
-            kernels.plain(magnets.kernel_constants()),
-        )
+        self._rail_k = None  # (w, wdot) at the force points at t_k, from the last output()
+        self._init_force_points()
         # load (or compile) the kernels now rather than in the first step (no state changes)
-        zero = np.zeros(mech.n_hm)
+        zero = np.zeros(len(self.force_x_m))
         self._rhs(0.0, self.q, self.qd, self.phi, self.u_prev, zero, zero, self.u_prev)
         self._rk4(np.concatenate((self.q, self.qd, self.phi)), self.u_prev, zero, zero, 0.0, 0.0)
 
     # ------------------------------------------------------------------ helpers
+    def _init_force_points(self) -> None:
+        """Where the magnet forces act (FAPs, or the fine model's poles: x rel. to the nose
+        ``force_x_m`` (n_f,)) and the kernels' model arguments, formed once: chopper limit
+        (< 0: none), mechanics on those points, magnet constants, pole constants.
+        """
+        mech, mag = self.mech, self.mag
+        self.fine = getattr(mag, "model", "coarse") == "fine"
+        C_pts = F0_pts = None
+        fine = no_fine_constants()
+        self.force_x_m = mech.fap_x_m
+        self._pole_start = None
+        if self.fine:
+            owner, off = mag.pole_owner, mag.pole_offset_m
+            self.force_x_m = mech.fap_x_m[owner] + off
+            C_pts = mech.point_rows(owner, off)
+            F0_pts = mech.F0[owner] / mag.poles_per_half_magnet[owner]
+            fine = mag.fine_constants()
+            self._pole_start = mag.pole_start[:-1]
+        self._C_force = mech.C_fap if C_pts is None else C_pts
+        #: (2,) pole networks not converged (their forces are NaN: the run policy stops the
+        #: run), most Newton iterations of one solve (fine model)
+        self.newton = np.zeros(2)
+        self._kernel_model = (
+            -1.0 if self.i_max is None else self.i_max,
+            kernels.plain(mech.kernel_matrices(C_pts, F0_pts)),
+            kernels.plain(mag.kernel_constants()),
+            kernels.plain(fine),
+        )
+
     def _section_load_vectors(self, section_loads):
         out = []
         mech = self.mech
@@ -134,7 +164,8 @@ class VehicleSubsystem:
         return self.x_front0 + self.v * k * self.h
 
     def derivatives(self, t, q, qd, phi, u, w_fap, wdot_fap):
-        """Right-hand side of the vehicle + magnet ODEs for a given rail at the FAPs.
+        """Right-hand side of the vehicle + magnet ODEs for a given rail at the force points
+        (``force_x_m``: the FAPs, or the poles of the fine model); F, s, ṡ are there.
 
         Returns (q̇, q̈, Φ̇, F, s, ṡ), each an array.
         """
@@ -154,16 +185,16 @@ class VehicleSubsystem:
         """(q̈, Φ̇, F, s, ṡ, i) through ``kernels.rhs``; ``i`` is the coil current for
         ``u_current`` (None: not computed).
         """
-        n_hm, n = self.mech.n_hm, self.mech.n_dof
+        n_hm, n, n_f = self.mech.n_hm, self.mech.n_dof, len(self.force_x_m)
         out = (
             np.empty(n),
             np.empty(n_hm),
-            np.empty(n_hm),
-            np.empty(n_hm),
-            np.empty(n_hm),
+            np.empty(n_f),
+            np.empty(n_f),
+            np.empty(n_f),
             np.empty(n_hm) if u_current is not None else np.empty(0),
         )
-        i_max, mech, mag = self._kernel_model
+        i_max, mech, mag, fine = self._kernel_model
         u_cur = np.empty(0) if u_current is None else np.array(u_current, float)
         kernels.rhs(
             np.concatenate((q, qd)),
@@ -176,6 +207,8 @@ class VehicleSubsystem:
             i_max,
             mech,
             mag,
+            fine,
+            self.newton,
             out,
         )
         qdd, phid, F, s, sd, cur = out
@@ -197,8 +230,8 @@ class VehicleSubsystem:
                     for c in (0.0, 0.5, 1.0)
                 ]
             )
-        i_max, mech, mag = self._kernel_model
-        return kernels.rk4(
+        i_max, mech, mag, fine = self._kernel_model
+        y = kernels.rk4(
             y,
             np.array(u, float),
             np.array(w0, float),
@@ -209,7 +242,10 @@ class VehicleSubsystem:
             i_max,
             mech,
             mag,
+            fine,
+            self.newton,
         )
+        return y
 
     # ------------------------------------------------------------------ protocol
     def output(self, k: int, rail) -> VehicleOutputs:
@@ -225,16 +261,26 @@ class VehicleSubsystem:
         x_fap = xf + mech.fap_x_m
         x_gmu = xf + mech.gmu_x_m
         n_hm = mech.n_hm
-        # FAPs and GMUs in one interpolation (pointwise, so the same numbers as two calls)
-        w_a, wx_a, wt_a = rail.rail_at(np.concatenate((x_fap, x_gmu)))
+        # FAPs, GMUs (and poles) in one interpolation (pointwise: the same numbers as 2-3 calls)
+        x_all = (x_fap, x_gmu, xf + self.force_x_m) if self.fine else (x_fap, x_gmu)
+        w_a, wx_a, wt_a = rail.rail_at(np.concatenate(x_all))
         w_f, wx_f, wt_f = w_a[:n_hm], wx_a[:n_hm], wt_a[:n_hm]
-        w_g, wx_g, wt_g = w_a[n_hm:], wx_a[n_hm:], wt_a[n_hm:]
+        w_g, wx_g, wt_g = w_a[n_hm : 2 * n_hm], wx_a[n_hm : 2 * n_hm], wt_a[n_hm : 2 * n_hm]
         wdot_f = wt_f + self.v * wx_f
-        self._rail_k = (w_f, wdot_f)
+        w_p, wdot_p = w_f, wdot_f
+        if self.fine:
+            w_p = w_a[2 * n_hm :]
+            wdot_p = wt_a[2 * n_hm :] + self.v * wx_a[2 * n_hm :]
+        self._rail_k = (w_p, wdot_p)
         qdd, phid, F, s, sd, current = self._rhs(
-            t, self.q, self.qd, self.phi, self.u_prev, w_f, wdot_f, u_current=self.u_prev
+            t, self.q, self.qd, self.phi, self.u_prev, w_p, wdot_p, u_current=self.u_prev
         )
+        F_points = F
         z_fap = self.s_des + mech.C_fap @ self.q
+        if self.fine:  # the FAP's gap and one force per half magnet (the sum of its poles')
+            s = z_fap - w_f
+            sd = mech.C_fap @ self.qd - wdot_f
+            F = np.add.reduceat(F_points, self._pole_start)
         z_gmu = self.s_des + mech.C_gmu @ self.q
         return VehicleOutputs(
             k=k,
@@ -258,6 +304,8 @@ class VehicleSubsystem:
             flux=self.phi.copy(),
             qdd=qdd,
             carbody_acc_m_s2=qdd[mech.carbody_heave_dofs()],
+            x_force_m=xf + self.force_x_m if self.fine else x_fap,
+            force_point_n=F_points,
         )
 
     def advance(self, k: int, voltages: np.ndarray) -> None:

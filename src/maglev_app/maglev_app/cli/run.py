@@ -73,6 +73,12 @@ def _add_scenario_options(p: argparse.ArgumentParser) -> None:
         metavar="N",
         help="seed of the irregularity's random parts (replaces the profile's)",
     )
+    p.add_argument(
+        "--magnet-model",
+        choices=["coarse", "fine"],
+        help="coarse (default): one force per half magnet; fine: a force at every pole from a "
+        "pole-resolved reluctance network (docs/magnet.md)",
+    )
 
 
 def _add_runtime_options(p: argparse.ArgumentParser) -> None:
@@ -273,6 +279,7 @@ def main(args: argparse.Namespace) -> int:
         control_delay_steps=args.control_delay_steps,
         initial_gap_offset_m=args.initial_gap_offset_m,
         irregularity=args.irregularity,
+        magnet_model=args.magnet_model,
     ).with_irregularity_seed(args.irregularity_seed)
     mode = args.mode or sc.mode
     if args.external and mode != "processes":

@@ -9,7 +9,7 @@ import json
 
 from maglev_params.ros_params import DEFAULT, NodeParams
 from maglev_vehicle.info import format_text, vehicle_info
-from maglev_vehicle.magnet import MagnetModel
+from maglev_vehicle.magnet_fine import magnet_model
 from maglev_vehicle.magnet_params import MagnetParams
 from maglev_vehicle.mechanics import VehicleMechanics, read_node_params
 
@@ -57,6 +57,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     info.add_argument(
         "--brief", action="store_true", help="omit the per-half-magnet arrays from the JSON"
     )
+    info.add_argument(
+        "--magnet-model",
+        choices=["coarse", "fine"],
+        default="coarse",
+        help="the magnet model to describe (default coarse; fine: its poles, docs/magnet.md)",
+    )
     info.set_defaults(func=_info)
 
 
@@ -72,7 +78,9 @@ def _info(args) -> int:
 
         check_wildcard_names(params)
     mech = VehicleMechanics.from_node_params(params)
-    magnets = MagnetModel(MagnetParams.from_node_params(params), list(mech.half_magnet_kind))
+    magnets = magnet_model(
+        args.magnet_model, MagnetParams.from_node_params(params), list(mech.half_magnet_kind)
+    )
     data = vehicle_info(mech, magnets, per_half_magnet=not args.brief)
     data["parameters"], data["sources"] = dict(params.values), dict(params.sources)
     if args.json:

@@ -44,6 +44,7 @@ vehicle_node:
                                     #     fringing), 30 % at 20 mm (EMS magnets: 10-25 % at nominal gap)
         eddy_time_constant_s: 0.002 # [E] solid pole cores / back yoke; few ms typical of EMS magnets
                                     #     (G_e = tau_e * 2 s_ref/(mu0 A) = 354 S [D]; small-signal 2.2 ms at 30 kN)
+        pole_pitch_m: 0.258         # [E] parameters.md: 12 poles of 258 mm = 3.096 m; fine model only (pole x)
       # Bow magnet [P]: longer than a standard magnet, three half-magnet forces.  [E]: three thirds
       # built like a standard half magnet (18 poles, ~4.65 m); its own set so that studies can change it.
       bow:
@@ -58,3 +59,4 @@ vehicle_node:
         fringe_reach_m: 0.02        # [E] same pole geometry
         leakage_length_m: 0.225     # [E] same pole geometry
         eddy_time_constant_s: 0.002 # [E] same pole geometry
+        pole_pitch_m: 0.258         # [E] same pole geometry: 6 x 0.258 m = 1.548 m, a third of 4.644 m
