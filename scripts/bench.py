@@ -145,6 +145,41 @@ def timed_loop(sc) -> dict:
     }
 
 
+def magnet_model_cost(quick: bool) -> dict:
+    """Fine / coarse magnet model, side by side: the reference scenario in the direct scheduler
+    with both models, alternating, ``repeats`` times; the vehicle's phases (output + advance:
+    rail at the FAPs, GMUs and poles, mechanics and magnets, RK4) and the whole step per model
+    (medians), and their ratios (the paper's is about 100 for the whole vehicle).
+    """
+    from maglev_cosim.scenario import Scenario
+
+    dur, repeats = (0.3, 1) if quick else (1.0, 3)
+    runs: dict[str, list] = {"coarse": [], "fine": []}
+    for _ in range(repeats):
+        for m in runs:
+            sc = Scenario(speed_kmh=SPEED_KMH, duration_s=dur, mode="single", magnet_model=m)
+            runs[m].append(timed_loop(sc))
+
+    def med(m: str, key: str) -> float:
+        return float(np.median([r["us_per_step"][key] for r in runs[m]]))
+
+    out: dict = {
+        m: {
+            "vehicle_us_per_step": med(m, "vehicle_magnets"),
+            "vehicle_us_per_step_runs": [r["us_per_step"]["vehicle_magnets"] for r in runs[m]],
+            "total_us_per_step": med(m, "total"),
+            "rtf": float(np.median([r["rtf"] for r in runs[m]])),
+        }
+        for m in runs
+    }
+    out["duration_s"], out["repeats"] = dur, repeats
+    out["ratio_vehicle"] = (
+        out["fine"]["vehicle_us_per_step"] / out["coarse"]["vehicle_us_per_step"]
+    )
+    out["ratio_whole_step"] = out["fine"]["total_us_per_step"] / out["coarse"]["total_us_per_step"]
+    return out
+
+
 def direct_rtf(duration_s: float) -> dict:
     from maglev_cosim.scenario import Scenario
     from maglev_cosim.scheduler import run_single
@@ -487,6 +522,7 @@ def run_bench(quick: bool, out: Path) -> dict:
     res["scaling_train_length"] = _scaling_train_length(tdur)
     res["scaling_beam_modes"] = _scaling_beam_modes(tdur)
     res["baseline_all_beams"] = _baseline_all_beams(200 if quick else 1000)
+    res["magnet_models"] = _attempt("magnet models", magnet_model_cost, quick)
     res["speed_probe_after_ms"] = speed_probe_ms()
     res["bench_wall_s"] = time.perf_counter() - t_start
     out.mkdir(parents=True, exist_ok=True)
@@ -942,6 +978,30 @@ def _md_baseline(r: dict) -> list[str]:
     return L
 
 
+def _md_magnet_models(r: dict) -> list[str]:
+    mm = r.get("magnet_models") or {}
+    if "ratio_vehicle" not in mm:
+        return ["", "## Magnet models", "", f"not measured: {_status(mm)}"]
+    c, f = mm["coarse"], mm["fine"]
+    return [
+        "",
+        "## Magnet models: fine (pole-resolved) / coarse",
+        "",
+        f"Reference scenario, direct scheduler, {mm['duration_s']:g} s, both models alternating "
+        f"{mm['repeats']}×, medians (docs/magnet.md).",
+        "",
+        "| model | vehicle + magnets [µs/step] | whole step [µs/step] | RTF |",
+        "|---|---|---|---|",
+        f"| coarse (48 forces) | {_fmt(c['vehicle_us_per_step'], 0)} | "
+        f"{_fmt(c['total_us_per_step'], 0)} | {_fmt(c['rtf'])} |",
+        f"| fine (288 poles) | {_fmt(f['vehicle_us_per_step'], 0)} | "
+        f"{_fmt(f['total_us_per_step'], 0)} | {_fmt(f['rtf'])} |",
+        f"| **fine / coarse** | **{mm['ratio_vehicle']:.1f}** | {mm['ratio_whole_step']:.2f} | |",
+        "",
+        "The paper's ratio for the whole vehicle is about 100; the target here is ≤ 20.",
+    ]
+
+
 def render_markdown(r: dict) -> str:
     """bench/README.md from the results."""
     L = (
@@ -950,7 +1010,7 @@ def render_markdown(r: dict) -> str:
         + _md_breakdown(r["breakdown"])
         + _md_counters(r["reference"])
     )
-    L += _md_latency(r) + _md_scaling(r) + _md_baseline(r)
+    L += _md_latency(r) + _md_scaling(r) + _md_baseline(r) + _md_magnet_models(r)
     L += ["", f"Benchmark wall time: {r['bench_wall_s']:.0f} s.", ""]
     L += ["", "## Targets: where they stand and what limits them", ""] + _limits(r)
     return "\n".join(L)

@@ -33,6 +33,7 @@ def test_bench_quick_writes_results(tmp_path):
         "scaling_train_length",
         "scaling_beam_modes",
         "baseline_all_beams",
+        "magnet_models",
         "targets",
     ):
         assert key in res, key
@@ -61,5 +62,7 @@ def test_bench_quick_writes_results(tmp_path):
         f"{res['reference']['direct']['rtf']:.3f}"
     )
     assert len(set(ring)) == 1 and full == sorted(full) and full[0] > ring[0]
+    mm = res["magnet_models"]
+    assert mm["ratio_vehicle"] > 1 and mm["fine"]["vehicle_us_per_step"] > 0, mm
     md = (tmp_path / "README.md").read_text()
-    assert "| CPU |" in md and "Real-time factor" in md
+    assert "| CPU |" in md and "Real-time factor" in md and "fine / coarse" in md

@@ -225,7 +225,8 @@ def test_delayed_run_processes_equals_single_equals_direct(delayed_runs, stable_
 def _assert_forces_at_the_poles(run, summary):
     """Fine magnet model: /vehicle/pole_forces carries 6 forces per half magnet at the poles,
     their sums are /vehicle/magnet_force_fap, and the guideway's nodal loads are those of the
-    pole forces (eq. 4–5), not of the half-magnet sums at the FAPs."""
+    pole forces (eq. 4–5), not of the half-magnet sums at the FAPs.
+    """
     assert summary["magnet_model"] == "fine"
     poles, hm = run.joint_state(T.T_POLE_FORCE), run.joint_state(T.T_FORCE)
     assert poles.effort.shape[1] == 6 * hm.effort.shape[1] == 288

@@ -33,7 +33,8 @@ def test_magnet_model_field():
 
 def test_fine_model_cosim_matches_the_reference_on_an_irregular_rail():
     """600 km/h, rigid irregular track: co-simulation and reference within 2 % of the largest
-    gap error; on the plane rail the fine model stays at its equilibrium (< 1 µm)."""
+    gap error; on the plane rail the fine model stays at its equilibrium (< 1 µm).
+    """
     sc = Scenario(
         speed_kmh=600,
         duration_s=0.08,

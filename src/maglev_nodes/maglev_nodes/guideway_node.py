@@ -3,7 +3,8 @@
 Phases of step k (the step plan, :mod:`maglev_cosim.plan`):
   output  (no inputs)                       -> /guideway/nodal_state, /guideway/beam_ring,
                                                /guideway/midspan_deflection
-  advance (/vehicle/magnet_force_fap @ k)   -> /guideway/nodal_loads; beams to t_{k+1}
+  advance (/vehicle/magnet_force_fap @ k, or /vehicle/pole_forces with the fine magnet model)
+                                           -> /guideway/nodal_loads; beams to t_{k+1}
 """
 
 from __future__ import annotations

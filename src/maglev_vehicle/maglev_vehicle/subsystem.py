@@ -54,6 +54,8 @@ class VehicleOutputs:
     #: the FAPs (coarse magnet model: = x_fap_m, force_n) or the poles (fine model), (n_f,)
     x_force_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
     force_point_n: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: the air gap at every force application point [m], (n_f,)
+    gap_force_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
 class VehicleSubsystem:
@@ -275,7 +277,7 @@ class VehicleSubsystem:
         qdd, phid, F, s, sd, current = self._rhs(
             t, self.q, self.qd, self.phi, self.u_prev, w_p, wdot_p, u_current=self.u_prev
         )
-        F_points = F
+        F_points, s_points = F, s
         z_fap = self.s_des + mech.C_fap @ self.q
         if self.fine:  # the FAP's gap and one force per half magnet (the sum of its poles')
             s = z_fap - w_f
@@ -306,6 +308,7 @@ class VehicleSubsystem:
             carbody_acc_m_s2=qdd[mech.carbody_heave_dofs()],
             x_force_m=xf + self.force_x_m if self.fine else x_fap,
             force_point_n=F_points,
+            gap_force_m=s_points,
         )
 
     def advance(self, k: int, voltages: np.ndarray) -> None:
