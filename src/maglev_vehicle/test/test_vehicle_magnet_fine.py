@@ -262,3 +262,29 @@ def test_vehicle_with_forces_at_the_poles_rests_at_its_equilibrium():
     x = vo.x_force_m.reshape(48, 6)
     np.testing.assert_allclose(np.diff(x, axis=1), -0.258, atol=1e-12)
     np.testing.assert_allclose(x.mean(axis=1), vo.x_fap_m, atol=1e-12)
+
+
+def test_small_signal_dynamics_on_a_level_magnet_are_the_coarse_linearisation():
+    """∂F/∂s, ∂F/∂Φ and ∂Φ̇/∂Φ, ∂Φ̇/∂s of the fine model (central differences, uniform gap
+    shifts) equal the coarse model's analytic linearisation at 30 and 37 kN (1e-6).
+    """
+    for F0 in (30e3, 37e3):
+        c, f = models()
+        lin = c.linearize(0.010, F0)
+        phi, u = lin["state"], lin["voltage_v"]
+        ds, dphi = 1e-8, 1e-9
+
+        def total(p, s):
+            return f.force_per_half_magnet(p, f.uniform_gaps(s))
+
+        def rate(p, s):
+            return f.rhs_poles(p, u, f.uniform_gaps(s))
+
+        for fn, key_s, key_phi in (
+            (total, "dF_ds", "dF_dstate"),
+            (rate, "dstatedot_ds", "dstatedot_dstate"),
+        ):
+            d_s = (fn(phi, 0.010 + ds) - fn(phi, 0.010 - ds)) / (2 * ds)
+            d_p = (fn(phi + dphi, 0.010) - fn(phi - dphi, 0.010)) / (2 * dphi)
+            np.testing.assert_allclose(d_s, lin[key_s], rtol=1e-6)
+            np.testing.assert_allclose(d_p, lin[key_phi], rtol=1e-6)
