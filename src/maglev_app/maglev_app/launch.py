@@ -21,6 +21,7 @@ from maglev_cosim import bringup
 from maglev_cosim.scenario import Scenario
 from maglev_nodes.controller_node import ControllerNode
 from maglev_nodes.guideway_node import GuidewayNode
+from maglev_nodes.record_plan import RECORD_ALL, RecordPlan
 from maglev_nodes.sim_clock_node import SimClockNode
 from maglev_nodes.vehicle_node import VehicleNode
 from maglev_runtime.bus.inproc import InprocBus
@@ -78,14 +79,24 @@ def run_single_nodes(
     overwrite: bool = False,
     stall_timeout_s: float = 5.0,
     interrupted: Callable[[], str | None] | None = None,
+    record: RecordPlan = RECORD_ALL,
 ) -> LaunchResult:
-    """All nodes, the clock and the recorder on one in-process bus, driven by one executor."""
+    """All nodes, the clock and the recorder on one in-process bus, driven by one executor;
+    ``record``: what the bag holds (default everything).
+    """
     sc = bringup.resolved(sc)
     models = bringup.build_models(sc)
     shape = models.shape
     bus = InprocBus()
     clock = SimClockNode(
-        bus, sc, shape, out / "run.mcap", overwrite, stall_timeout_s=stall_timeout_s, drain_s=0.5
+        bus,
+        sc,
+        shape,
+        out / "run.mcap",
+        overwrite,
+        stall_timeout_s=stall_timeout_s,
+        drain_s=0.5,
+        plan=record,
     )
     try:
         nodes = [GuidewayNode(bus, models), VehicleNode(bus, models)]
@@ -373,6 +384,7 @@ def run_processes(
     on_started: Callable[[dict], None] | None = None,
     zenoh_express: bool = False,
     zenoh_config: str | None = None,
+    record: RecordPlan = RECORD_ALL,
 ) -> LaunchResult:
     """Every node as its own OS process over Zenoh; the sim clock (with the recorder) first.
 
@@ -391,6 +403,7 @@ def run_processes(
     ps = _Processes(log_dir, _zenoh_args(zenoh_express, zenoh_config))
     result_file = out / "clock_result.json"
     clock_extra = _clock_args(out, result_file, stall_timeout_s, discovery_timeout_s, overwrite)
+    clock_extra += record.args()
     if overwrite:
         result_file.unlink(missing_ok=True)
     t0 = time.perf_counter()

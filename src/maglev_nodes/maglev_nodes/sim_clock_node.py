@@ -22,6 +22,7 @@ from maglev_interfaces import msgs
 from maglev_interfaces import topics as T
 from maglev_interfaces.lockstep import TOPIC_DIAGNOSTICS
 from maglev_nodes.node_main import add_bus_args, check_bus_args, split_ros_args
+from maglev_nodes.record_plan import RECORD_ALL, SUMMARY_TOPICS, RecordPlan, record_plan
 from maglev_runtime.bus import create_bus
 from maglev_runtime.bus.base import Bus
 from maglev_runtime.bus.router import DEFAULT_ROUTER, RouterHandle, ensure_router
@@ -47,19 +48,34 @@ def recorded_topics(n_groups: int, magnet_model: str = "coarse") -> list[tuple[s
 
 
 def open_recorder(
-    bus: Bus, sc: Scenario, path: Path, shape: RunShape, overwrite: bool = False
+    bus: Bus,
+    sc: Scenario,
+    path: Path,
+    shape: RunShape,
+    overwrite: bool = False,
+    plan: RecordPlan = RECORD_ALL,
 ) -> LockstepRecorder:
-    """A :class:`LockstepRecorder` writing ``path`` (the scenario as metadata)."""
+    """A :class:`LockstepRecorder` writing ``path`` (the scenario as metadata) what ``plan``
+    says (default: every topic at every step).
+    """
     meta = sc.record()
     # zstd chunks: ~5x smaller files at no measured cost; rosbag2's MCAP reader decompresses them
-    writer = McapRunWriter(path, metadata=meta, overwrite=overwrite, compression="zstd")
+    writer = McapRunWriter(
+        path,
+        metadata=meta,
+        overwrite=overwrite,
+        compression="zstd",
+        recording=plan.metadata(shape),
+    )
     try:
         return LockstepRecorder(
             bus,
             writer,
-            step_topics(shape.n_groups, shape.magnet_model),
+            plan.step_topics(shape),
             [(TOPIC_DIAGNOSTICS, msgs.DIAGNOSTIC_ARRAY)],
             shape.h_ns,
+            every=plan.every,
+            every_step=set(SUMMARY_TOPICS),
         )
     except Exception:
         writer.close()
@@ -76,6 +92,7 @@ class SimClockNode:
     record : MCAP file to record to (None: no recording)
     overwrite : replace an existing ``record`` file
     window, stall_timeout_s, discovery_timeout_s, drain_s : see :class:`SimClock`
+    plan : what the recorder records (default: every topic at every step)
     """
 
     def __init__(
@@ -89,9 +106,12 @@ class SimClockNode:
         stall_timeout_s: float = 5.0,
         discovery_timeout_s: float = 60.0,
         drain_s: float = 3.0,
+        plan: RecordPlan = RECORD_ALL,
     ) -> None:
         self.recorder = (
-            open_recorder(bus, sc, Path(record), shape, overwrite) if record is not None else None
+            open_recorder(bus, sc, Path(record), shape, overwrite, plan)
+            if record is not None
+            else None
         )
         try:
             self.clock = SimClock(
@@ -154,6 +174,18 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--record", help="write every topic to this MCAP file")
     p.add_argument("--overwrite", action="store_true", help="replace an existing --record file")
     p.add_argument(
+        "--record-topics",
+        metavar="PATTERNS",
+        help="record only these per-step topics (comma separated names or shell patterns) and "
+        "those the summary needs; default all",
+    )
+    p.add_argument(
+        "--record-every",
+        type=int,
+        metavar="N",
+        help="record the per-step topics every N-th step (the summary's at every step)",
+    )
+    p.add_argument(
         "--stall-timeout-s",
         type=float,
         default=5.0,
@@ -171,13 +203,13 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _load(args: argparse.Namespace) -> tuple[Scenario, RunShape]:
+def _load(args: argparse.Namespace) -> tuple[Scenario, RunShape, RecordPlan]:
     sc = Scenario.from_sources(args.scenario)
     shape = validate(sc)
     if args.window < 1:
         raise ValueError(f"--window {args.window} must be >= 1")
     check_bus_args(args)
-    return sc, shape
+    return sc, shape, record_plan(args.record_topics, args.record_every, shape)
 
 
 def _flag_signals() -> list[str]:
@@ -207,7 +239,9 @@ def _connect(args: argparse.Namespace, endpoint: str) -> tuple[RouterHandle | No
     return router, bus
 
 
-def _open_node(bus: Bus, sc: Scenario, shape: RunShape, args: argparse.Namespace) -> SimClockNode:
+def _open_node(
+    bus: Bus, sc: Scenario, shape: RunShape, args: argparse.Namespace, plan: RecordPlan
+) -> SimClockNode:
     return SimClockNode(
         bus,
         sc,
@@ -217,6 +251,7 @@ def _open_node(bus: Bus, sc: Scenario, shape: RunShape, args: argparse.Namespace
         args.window,
         args.stall_timeout_s,
         args.discovery_timeout_s,
+        plan=plan,
     )
 
 
@@ -250,7 +285,7 @@ def main(argv: list[str] | None = None) -> int:
     own, _ros = split_ros_args(list(sys.argv[1:] if argv is None else argv))
     args = _parser().parse_args(own)
     try:
-        sc, shape = _load(args)
+        sc, shape, plan = _load(args)
     except ValueError as exc:
         print(f"sim_clock: error: {exc}", file=sys.stderr)
         return 2
@@ -274,7 +309,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     try:
         try:
-            node = _open_node(bus, sc, shape, args)
+            node = _open_node(bus, sc, shape, args, plan)
         except FileExistsError as exc:
             print(f"sim_clock: error: {exc}", file=sys.stderr)
             return 2

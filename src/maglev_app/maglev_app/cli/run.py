@@ -25,6 +25,7 @@ from maglev_app.results import summary_from_mcap
 from maglev_cosim import bringup
 from maglev_cosim.scenario import Scenario
 from maglev_cosim.scheduler import make_summary, run_single
+from maglev_nodes.record_plan import record_plan
 from maglev_runtime.bus.router import load_config_file, parse_tcp_endpoint
 
 
@@ -162,6 +163,19 @@ def _add_step_options(p: argparse.ArgumentParser) -> None:
 def _add_output_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument(
+        "--record-topics",
+        metavar="PATTERNS",
+        help="bus modes: record only these per-step topics (comma separated names or shell "
+        "patterns, e.g. '/vehicle/*') besides those summary.json needs (default: all)",
+    )
+    p.add_argument(
+        "--record-every",
+        type=int,
+        metavar="N",
+        help="bus modes: record the per-step topics at every N-th step only; those summary.json "
+        "needs at every step (default 1; the bag's metadata says so)",
+    )
+    p.add_argument(
         "--overwrite", action="store_true", help="allow writing into an existing run directory"
     )
     p.add_argument("--quiet", action="store_true")
@@ -182,6 +196,9 @@ def validate_options(args: argparse.Namespace, shape: bringup.RunShape) -> None:
         load_config_file(args.zenoh_config)
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         raise ValueError(f"option --domain-id = {args.domain_id} is out of range [0, 232]")
+    record_plan(args.record_topics, args.record_every, shape)
+    if (args.record_topics is not None or args.record_every is not None) and args.mode == "direct":
+        raise ValueError("--record-topics/--record-every: direct mode records no bag")
     bad = sorted(set(args.external or ()) - set(shape.node_names))
     if bad:
         raise ValueError(
@@ -235,9 +252,16 @@ def run_direct(sc: Scenario, out: Path) -> dict:
 def run_bus(
     sc: Scenario, out: Path, args: argparse.Namespace, interrupted
 ) -> tuple[dict, launch.LaunchResult]:
+    shape = bringup.validate(sc)
+    plan = record_plan(args.record_topics, args.record_every, shape)
     if sc.mode == "single":
         res = launch.run_single_nodes(
-            sc, out, overwrite=True, stall_timeout_s=args.stall_timeout_s, interrupted=interrupted
+            sc,
+            out,
+            overwrite=True,
+            stall_timeout_s=args.stall_timeout_s,
+            interrupted=interrupted,
+            record=plan,
         )
     else:
         res = launch.run_processes(
@@ -252,9 +276,12 @@ def run_bus(
             interrupted=interrupted,
             zenoh_express=args.zenoh_express,
             zenoh_config=args.zenoh_config,
+            record=plan,
         )
     if res.mcap.exists():
         summ = summary_from_mcap(res.mcap)
+        if plan.limited:
+            summ["recording"] = plan.metadata(shape)
     else:
         summ = {"stable": False, "status": res.status, "error": res.error, "sim_steps": 0}
     summ["status"] = res.status

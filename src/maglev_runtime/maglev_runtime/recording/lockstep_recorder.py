@@ -29,6 +29,10 @@ class LockstepRecorder(Recorder):
     ``/clock`` is written by the clock itself (its bus topic is best effort and may drop).
     Other topics (``/diagnostics``) are written in stamp order with the step they belong to,
     or at once if they arrive later.
+
+    ``every`` > 1 records the per-step topics only at steps k with k % every == 0, except those
+    in ``every_step`` (default: all of them), which are recorded at every step; ``/clock`` is
+    written for every step.
     """
 
     def __init__(
@@ -38,11 +42,19 @@ class LockstepRecorder(Recorder):
         step_topics: list[tuple[str, str]],
         other_topics: list[tuple[str, str]],
         h_ns: int,
+        every: int = 1,
+        every_step: set[str] | None = None,
     ) -> None:
         self.h_ns = int(h_ns)
         self.step_topics = [t for t, _ in step_topics]
         self._types = dict(step_topics + other_topics)
         self._step_set = set(self.step_topics)
+        if not isinstance(every, int) or every < 1:
+            raise ValueError(f"every = {every!r}: must be an integer >= 1")
+        self.every = every
+        self._every_step = self._step_set if every_step is None else self._step_set & every_step
+        #: messages of decimated steps dropped (``every`` > 1)
+        self.decimated = 0
         self._buf: dict[int, dict[str, bytes]] = {}
         self._other: dict[int, list[tuple[str, str, bytes]]] = {}
         self.flushed = -1
@@ -69,6 +81,9 @@ class LockstepRecorder(Recorder):
         if k <= self.flushed:
             self.duplicates.append(f"{topic} for step {k} arrived after that step was written")
             return
+        if k % self.every and topic not in self._every_step:
+            self.decimated += 1
+            return
         box = self._buf.setdefault(k, {})
         if topic in box:
             self.duplicates.append(f"second message on {topic} for step {k}")
@@ -84,9 +99,14 @@ class LockstepRecorder(Recorder):
             if any(kv.key == "final" and kv.value == "True" for kv in st.values):
                 self.diag_from.add(st.name)
 
+    def _expected(self, k: int) -> int:
+        return len(self.step_topics) if k % self.every == 0 else len(self._every_step)
+
     def step_complete(self, k: int) -> bool:
         box = self._buf.get(k)
-        return box is not None and len(box) == len(self.step_topics)
+        if box is None:
+            return self._expected(k) == 0
+        return len(box) == self._expected(k)
 
     def _write_step(self, k: int) -> None:
         box = self._buf.pop(k, {})
@@ -114,7 +134,8 @@ class LockstepRecorder(Recorder):
         problems = list(self.duplicates)
         while self.flushed < completed:
             k = self.flushed + 1
-            missing = [t for t in self.step_topics if t not in self._buf.get(k, {})]
+            due = self.step_topics if k % self.every == 0 else self._every_step
+            missing = [t for t in self.step_topics if t in due and t not in self._buf.get(k, {})]
             if missing:
                 problems.append(f"step {k}: no message on {', '.join(missing)}")
             self._write_step(k)

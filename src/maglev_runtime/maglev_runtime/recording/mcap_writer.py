@@ -202,6 +202,9 @@ class McapRunWriter:
     metadata_yaml
         Also write rosbag2's ``metadata.yaml`` next to the file at close, making
         the directory a rosbag2 bag (``ros2 bag play DIR``).
+    recording
+        What was recorded when not everything at every step (topics, decimation): stored as
+        JSON in the ``maglev_run`` record under ``recording``.
     """
 
     def __init__(
@@ -213,6 +216,7 @@ class McapRunWriter:
         max_chunk_age_s: float | None = 1.0,
         overwrite: bool = False,
         metadata_yaml: bool = False,
+        recording: dict[str, Any] | None = None,
     ) -> None:
         if chunk_size < 1024:
             raise ValueError(f"chunk_size must be >= 1024 bytes, got {chunk_size}")
@@ -259,6 +263,8 @@ class McapRunWriter:
         self.start_wall_time_ns = time.time_ns()
         self.code_version = code_version()
         self.run_metadata = self._run_record(metadata or {})
+        if recording is not None:
+            self.run_metadata["recording"] = json.dumps(recording, sort_keys=True)
         self._writer.add_metadata(RUN_METADATA_NAME, self.run_metadata)
 
     # ------------------------------------------------------------------ setup

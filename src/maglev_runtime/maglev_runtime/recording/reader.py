@@ -243,6 +243,14 @@ class RunData:
         return json.loads(rec["scenario"]) if "scenario" in rec else {}
 
     @property
+    def recording(self) -> dict[str, Any]:
+        """What the run recorded (``topics``, ``every``, ``every_step``) when a recording plan
+        limited it; ``{}``: every topic at every step.
+        """
+        rec = self.metadata.get("maglev_run", {})
+        return json.loads(rec["recording"]) if "recording" in rec else {}
+
+    @property
     def code_version(self) -> str | None:
         return self.metadata.get("maglev_run", {}).get("code_version")
 
