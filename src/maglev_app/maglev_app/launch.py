@@ -80,9 +80,10 @@ def run_single_nodes(
     stall_timeout_s: float = 5.0,
     interrupted: Callable[[], str | None] | None = None,
     record: RecordPlan = RECORD_ALL,
+    realtime: bool = False,
 ) -> LaunchResult:
     """All nodes, the clock and the recorder on one in-process bus, driven by one executor;
-    ``record``: what the bag holds (default everything).
+    ``record``: what the bag holds (default everything); ``realtime``: paced to wall time.
     """
     sc = bringup.resolved(sc)
     models = bringup.build_models(sc)
@@ -97,6 +98,7 @@ def run_single_nodes(
         stall_timeout_s=stall_timeout_s,
         drain_s=0.5,
         plan=record,
+        realtime=realtime,
     )
     try:
         nodes = [GuidewayNode(bus, models), VehicleNode(bus, models)]
@@ -385,6 +387,7 @@ def run_processes(
     zenoh_express: bool = False,
     zenoh_config: str | None = None,
     record: RecordPlan = RECORD_ALL,
+    realtime: bool = False,
 ) -> LaunchResult:
     """Every node as its own OS process over Zenoh; the sim clock (with the recorder) first.
 
@@ -403,7 +406,7 @@ def run_processes(
     ps = _Processes(log_dir, _zenoh_args(zenoh_express, zenoh_config))
     result_file = out / "clock_result.json"
     clock_extra = _clock_args(out, result_file, stall_timeout_s, discovery_timeout_s, overwrite)
-    clock_extra += record.args()
+    clock_extra += record.args() + (["--realtime"] if realtime else [])
     if overwrite:
         result_file.unlink(missing_ok=True)
     t0 = time.perf_counter()

@@ -93,6 +93,7 @@ class SimClockNode:
     overwrite : replace an existing ``record`` file
     window, stall_timeout_s, discovery_timeout_s, drain_s : see :class:`SimClock`
     plan : what the recorder records (default: every topic at every step)
+    realtime : pace the run to wall time and report deadline misses (see :class:`SimClock`)
     """
 
     def __init__(
@@ -107,7 +108,10 @@ class SimClockNode:
         discovery_timeout_s: float = 60.0,
         drain_s: float = 3.0,
         plan: RecordPlan = RECORD_ALL,
+        realtime: bool = False,
     ) -> None:
+        #: how long the executor may wait idle: a real-time clock wakes every quarter step
+        self.idle_wait_s = min(0.05, shape.h_s / 4) if realtime else 0.05
         self.recorder = (
             open_recorder(bus, sc, Path(record), shape, overwrite, plan)
             if record is not None
@@ -124,6 +128,7 @@ class SimClockNode:
                 discovery_timeout_s=discovery_timeout_s,
                 recorder=self.recorder,
                 drain_s=drain_s,
+                realtime=realtime,
             )
         except Exception:
             self.close()
@@ -198,6 +203,11 @@ def _parser() -> argparse.ArgumentParser:
         help="wait this long [s] for every expected node before failing",
     )
     p.add_argument("--window", type=int, default=8, help="steps granted ahead of the slowest node")
+    p.add_argument(
+        "--realtime",
+        action="store_true",
+        help="pace the run to wall time (step k granted at k h) and report deadline misses",
+    )
     p.add_argument("--result", help="write the clock's result as JSON here")
     add_bus_args(p)
     return p
@@ -252,13 +262,19 @@ def _open_node(
         args.stall_timeout_s,
         args.discovery_timeout_s,
         plan=plan,
+        realtime=args.realtime,
     )
 
 
 def _spin(bus: Bus, node: SimClockNode, signals: list[str]) -> dict:
     """Run the clock to its end (or the first signal); its result, the recorder closed."""
     try:
-        Executor(bus, [node], interrupted=lambda: signals[0] if signals else None).spin()
+        Executor(
+            bus,
+            [node],
+            idle_wait_s=node.idle_wait_s,
+            interrupted=lambda: signals[0] if signals else None,
+        ).spin()
     finally:
         out = node.finish()
     return out

@@ -65,6 +65,8 @@ class ClockResult:
     cpu_s: float = 0.0
     #: wall time the recorder spent writing steps to the MCAP file during the run [s]
     record_s: float = 0.0
+    #: a real-time run's deadline report (:class:`Deadlines`), None otherwise
+    realtime: dict | None = None
 
     @property
     def ok(self) -> bool:
@@ -84,6 +86,43 @@ class ClockResult:
             "record_s": self.record_s,
             "last_done": dict(self.per_node_last_step),
             "stopped_unix_ns": self.stopped_unix_ns,
+            "realtime": self.realtime,
+        }
+
+
+class Deadlines:
+    """A real-time run's deadlines: step k is granted at ``t0 + k h`` and due, acknowledged by
+    every node, at ``t0 + (k + 1) h`` (wall time, as the clock receives the acknowledgement).
+    """
+
+    def __init__(self, h_s: float, nodes: list[str]) -> None:
+        self.h_s = h_s
+        self.t0 = time.monotonic()
+        self.misses = {n: 0 for n in nodes}
+        self.max_late_s = {n: 0.0 for n in nodes}
+        self.steps = {n: 0 for n in nodes}
+
+    def start(self) -> None:
+        self.t0 = time.monotonic()
+
+    def due(self, now: float) -> int:
+        """The last step that may have started by ``now``."""
+        return int((now - self.t0) / self.h_s)
+
+    def note(self, node: str, k: int, now: float) -> None:
+        late = now - (self.t0 + (k + 1) * self.h_s)
+        self.steps[node] += 1
+        if late > 0.0:
+            self.misses[node] += 1
+            self.max_late_s[node] = max(self.max_late_s[node], late)
+
+    def report(self, completed: int, wall_s: float) -> dict:
+        return {
+            "period_s": self.h_s,
+            "completed_steps": completed,
+            "rtf": completed * self.h_s / wall_s if wall_s > 0 else None,
+            "deadline_misses": dict(self.misses),
+            "max_late_s": dict(self.max_late_s),
         }
 
 
@@ -100,6 +139,9 @@ class SimClock:
     discovery_timeout_s : how long to wait for every expected node at start
     recorder : optional :class:`LockstepRecorder` fed as steps complete
     drain_s : after the end, how long to wait for in-flight messages of completed steps
+    realtime : pace the run to wall time (step k granted at t0 + k h, RTF held at 1 where the
+        nodes keep up) and report every node's deadline misses (:class:`Deadlines`); the
+        executor should then wake at least every h/4 (``idle_wait_s``)
     """
 
     def __init__(
@@ -114,6 +156,7 @@ class SimClock:
         recorder: LockstepRecorder | None = None,
         name: str = CLOCK_NODE,
         drain_s: float = 3.0,
+        realtime: bool = False,
     ) -> None:
         self.bus = bus
         self.name = name
@@ -124,6 +167,7 @@ class SimClock:
         self.discovery_timeout_s = float(discovery_timeout_s)
         self.recorder = recorder
         self.drain_s = float(drain_s)
+        self.deadlines = Deadlines(self.h_ns / 1e9, self.expected) if realtime else None
         self.node = bus.create_node(name)
         self.last_done = {n: -1 for n in self.expected}
         self.vanished: list[str] = []
@@ -173,6 +217,8 @@ class SimClock:
             )
             return
         self.last_done[name] = k
+        if self.deadlines is not None:
+            self.deadlines.note(name, k, time.monotonic())
 
     def _on_control(self, msg) -> None:
         cmd = parse_control(msg)
@@ -270,12 +316,17 @@ class SimClock:
         self._t_run, self._cpu_run = time.perf_counter(), time.process_time()
         self.state = RUNNING
         self._granted = min(self.window, self.n_steps) - 1
+        if self.deadlines is not None:
+            self.deadlines.start()
+            self._granted = 0
         self._publish_grant(self._granted)
         self._last_progress = self._next_dup_check = time.monotonic()
         return True
 
     def _run_step(self) -> bool:
         progressed = self._advance_completed()
+        if self.deadlines is not None:
+            progressed = self._pace() or progressed
         self._target = self._check_failures(self._target)
         now = time.monotonic()
         if now > self._next_dup_check:
@@ -317,6 +368,8 @@ class SimClock:
         if self.recorder is not None:
             self.recorder.flush(self.completed)
         self._last_progress = time.monotonic()
+        if self.deadlines is not None:
+            return True  # grants follow wall time (_pace)
         new_grant = min(self.completed + self.window, self._target)
         # renew in strides of half the window (every node keeps >= window/2 steps of slack):
         # a quarter of the grant messages of renewing at every step
@@ -325,6 +378,16 @@ class SimClock:
         ):
             self._granted = new_grant
             self._publish_grant(self._granted)
+        return True
+
+    def _pace(self) -> bool:
+        """Real time: grant the steps whose start time has come (within the window)."""
+        cap = min(self.deadlines.due(time.monotonic()), self._target)
+        new_grant = min(self.completed + self.window, cap)
+        if new_grant <= self._granted:
+            return False
+        self._granted = new_grant
+        self._publish_grant(self._granted)
         return True
 
     def _check_failures(self, target: int) -> int:
@@ -386,6 +449,7 @@ class SimClock:
             time.time_ns(),
             cpu,
             self.recorder.write_s if self.recorder is not None else 0.0,
+            self.deadlines.report(self.completed + 1, wall) if self.deadlines else None,
         )
         self._control.publish(
             control_msg(cmd="stop", **{"from": self.name}, **self.result.as_dict())

@@ -182,3 +182,19 @@ def test_clock_completes_a_run_and_stops_every_node():
     assert res.status == "completed" and res.completed_steps == 5 and res.error is None
     assert sink.calls == [(k, 10 * k + 1, 10 * k + 2) for k in range(5)]
     assert sink.ls.stop_cmd["status"] == "completed"
+
+
+def test_deadlines_count_late_acknowledgements_per_node():
+    """Step k is due at t0 + (k + 1) h: an acknowledgement after that is a miss, by how much
+    it was late is kept per node; the due step follows wall time."""
+    from maglev_runtime.clock import Deadlines
+
+    d = Deadlines(0.001, ["a", "b"])
+    d.t0 = 100.0
+    assert d.due(100.0) == 0 and d.due(100.0025) == 2
+    d.note("a", 0, 100.0009)  # in time
+    d.note("a", 1, 100.0031)  # due at 100.002: 1.1 ms late
+    d.note("b", 0, 100.0010001)
+    rep = d.report(completed=2, wall_s=0.004)
+    assert rep["deadline_misses"] == {"a": 1, "b": 1}
+    assert abs(rep["max_late_s"]["a"] - 0.0011) < 1e-9 and rep["rtf"] == 0.5

@@ -127,6 +127,13 @@ def _add_bringup_options(p: argparse.ArgumentParser) -> None:
         help="a node that acknowledges no step for this long [s] fails the run",
     )
     p.add_argument(
+        "--realtime",
+        action="store_true",
+        help="bus modes: pace the sim clock to wall time (RTF held at 1 where the nodes keep up) "
+        "and report every node's deadline misses in summary.json (hardware or a controller in "
+        "the loop: with --external; docs/runtime.md)",
+    )
+    p.add_argument(
         "--zenoh-express",
         action="store_true",
         help="processes mode: send each sample at once instead of letting Zenoh batch them",
@@ -199,6 +206,8 @@ def validate_options(args: argparse.Namespace, shape: bringup.RunShape) -> None:
     record_plan(args.record_topics, args.record_every, shape)
     if (args.record_topics is not None or args.record_every is not None) and args.mode == "direct":
         raise ValueError("--record-topics/--record-every: direct mode records no bag")
+    if args.realtime and args.mode == "direct":
+        raise ValueError("--realtime: the bus modes only (direct mode has no sim clock)")
     bad = sorted(set(args.external or ()) - set(shape.node_names))
     if bad:
         raise ValueError(
@@ -262,6 +271,7 @@ def run_bus(
             stall_timeout_s=args.stall_timeout_s,
             interrupted=interrupted,
             record=plan,
+            realtime=args.realtime,
         )
     else:
         res = launch.run_processes(
@@ -277,11 +287,14 @@ def run_bus(
             zenoh_express=args.zenoh_express,
             zenoh_config=args.zenoh_config,
             record=plan,
+            realtime=args.realtime,
         )
     if res.mcap.exists():
         summ = summary_from_mcap(res.mcap)
         if plan.limited:
             summ["recording"] = plan.metadata(shape)
+        if res.clock.get("realtime"):
+            summ["realtime"] = res.clock["realtime"]
     else:
         summ = {"stable": False, "status": res.status, "error": res.error, "sim_steps": 0}
     summ["status"] = res.status

@@ -1,0 +1,98 @@
+"""Run options of the bus modes: a limited recording (``--record-topics``, ``--record-every``)
+keeps the summary's topics at every step, the chosen ones at every N-th, says so in the bag and
+gives the same summary, in single and processes mode; a real-time run (``--realtime``) is paced
+to wall time, reports every node's deadlines and computes the same numbers.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+from runtime_util import STABLE, free_port, run_maglev, write_scenario
+
+from maglev_app.launch import run_single_nodes
+from maglev_app.results import summary_from_mcap
+from maglev_cosim.scenario import Scenario
+from maglev_interfaces import topics as T
+from maglev_nodes.record_plan import SUMMARY_TOPICS, RecordPlan
+from maglev_runtime.recording.reader import read_run
+
+SC = Scenario(speed_kmh=300.0, duration_s=0.05, mode="single")
+
+
+def test_a_limited_recording_keeps_the_summary_and_says_what_it_holds(tmp_path):
+    full = run_single_nodes(SC, tmp_path / "full")
+    plan = RecordPlan((T.T_CURRENT,), every=4)
+    part = run_single_nodes(SC, tmp_path / "part", record=plan)
+    assert full.ok and part.ok
+    a, b = read_run(full.mcap), read_run(part.mcap)
+    n = round(SC.duration_s / 0.001)
+    assert b.recording["every"] == 4 and a.recording == {}
+    assert sorted(b.topics) == sorted(
+        [*SUMMARY_TOPICS, T.T_CURRENT, "/clock", "/diagnostics", "/maglev/run_control"]
+    )
+    for t in SUMMARY_TOPICS:
+        assert b[t].raw == a[t].raw, t  # every step, byte for byte
+    cur_a, cur_b = a.joint_state(T.T_CURRENT), b.joint_state(T.T_CURRENT)
+    np.testing.assert_array_equal(cur_b.times, cur_a.times[::4])
+    np.testing.assert_array_equal(cur_b.position, cur_a.position[::4])
+    assert len(b["/clock"].times) == n
+    sa, sb = summary_from_mcap(full.mcap), summary_from_mcap(part.mcap)
+    for key in (
+        "max_rel_gap_error",
+        "max_rel_gap_error_all",
+        "carbody_wk_rms_acc_m_s2",
+        "max_midspan_deflection_m",
+        "sim_steps",
+    ):
+        assert sa[key] == sb[key], key
+    count = [sum(len(r[t].times) for t in r.topics) for r in (a, b)]
+    assert count[1] < 0.35 * count[0], count
+    assert part.mcap.stat().st_size < 0.7 * full.mcap.stat().st_size
+
+
+def test_processes_run_records_what_the_plan_says(tmp_path):
+    cfg = write_scenario(tmp_path / "s.yaml", **STABLE)
+    opts = ("--record-topics", "/vehicle/magnet_c*", "--record-every", "5")
+    router = ("--zenoh-router", f"tcp/127.0.0.1:{free_port()}")
+    p = run_maglev(cfg, tmp_path / "run", "processes", *router, *opts)
+    assert p.returncode == 0, p.stderr[-3000:]
+    summ = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summ["status"] == "completed" and summ["recording"]["every"] == 5
+    run = read_run(tmp_path / "run" / "run.mcap")
+    assert run.complete and run.recording["topics"] == [
+        T.T_MIDSPAN,
+        T.T_GAP_GMU,
+        T.T_MOTION_GMU,
+        T.T_CURRENT,
+        T.T_STATE,
+    ]
+    n = summ["sim_steps"]
+    for t in SUMMARY_TOPICS:
+        assert len(run[t].times) == n, t
+    assert len(run[T.T_CURRENT].times) == (n + 4) // 5
+    assert T.T_FORCE not in run.topics
+
+
+def test_a_realtime_run_is_paced_to_wall_time_and_computes_the_same_numbers(tmp_path):
+    sc = Scenario(speed_kmh=100.0, duration_s=0.2, mode="single", guideway="rigid")
+    free = run_single_nodes(sc, tmp_path / "free")
+    t0 = time.perf_counter()
+    paced = run_single_nodes(sc, tmp_path / "paced", realtime=True)
+    wall = time.perf_counter() - t0
+    assert free.ok and paced.ok
+    rt = paced.clock["realtime"]
+    assert free.clock["realtime"] is None
+    assert rt["period_s"] == 0.001 and rt["completed_steps"] == 200
+    assert wall >= 0.2 and rt["rtf"] <= 1.0  # never ahead of the wall clock
+    assert set(rt["deadline_misses"]) == {
+        "guideway_node",
+        "vehicle_node",
+        *(f"controller_node_{g}" for g in range(3)),
+    }
+    assert all(0 <= m <= 200 for m in rt["deadline_misses"].values())
+    a, b = read_run(free.mcap), read_run(paced.mcap)
+    for t in (T.T_GAP_GMU, T.T_CURRENT, T.T_FORCE):
+        assert a[t].raw == b[t].raw, t
