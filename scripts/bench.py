@@ -853,16 +853,31 @@ def _md_counters(ref: dict) -> list[str]:
             f"### Node counters, `--{mode.replace('_', ' ')}` (the nodes' own counters, also on "
             "/diagnostics)",
             "",
-            "| node | compute µs/step | publish µs/step | waiting µs/step | messages in per "
-            "step |",
-            "|---|---|---|---|---|",
+            "Per step [µs, wall time unless CPU]: the phases (compute) split into the physics, "
+            "encoding outputs into messages and the publish calls; the bus's delivery (waiting) "
+            "with the input callbacks (decode and check); the process's CPU (all threads).",
+            "",
+            "| node | compute | of it: physics | encode | publish | waiting | of it: decode | "
+            "process CPU | messages in |",
+            "|---|---|---|---|---|---|---|---|---|",
         ]
         for name, c in cnt.items():
+            us = {
+                k: c.get(k, 0) / steps * 1e6
+                for k in (
+                    "compute_s",
+                    "encode_s",
+                    "publish_s",
+                    "wait_s",
+                    "decode_s",
+                    "process_cpu_s",
+                )
+            }
+            physics = us["compute_s"] - us["encode_s"] - us["publish_s"]
             L.append(
-                f"| {name} | {c.get('compute_s', 0) / steps * 1e6:.0f} | "
-                f"{c.get('publish_s', 0) / steps * 1e6:.0f} | "
-                f"{c.get('wait_s', 0) / steps * 1e6:.0f} | "
-                f"{c.get('messages_in', 0) / steps:.1f} |"
+                f"| {name} | {us['compute_s']:.0f} | {physics:.0f} | {us['encode_s']:.0f} | "
+                f"{us['publish_s']:.0f} | {us['wait_s']:.0f} | {us['decode_s']:.0f} | "
+                f"{us['process_cpu_s']:.0f} | {c.get('messages_in', 0) / steps:.1f} |"
             )
         if run.get("record_s") is not None:
             L.append(

@@ -10,6 +10,7 @@ For its role, a node
 
 from __future__ import annotations
 
+import time
 from typing import Any, Callable
 
 from maglev_cosim.bringup import RunModels
@@ -107,6 +108,10 @@ class RoleNode:
         return run
 
     def _publish(self, topics: list[str], t_ns: int, ins: dict, outs: dict) -> None:
+        counters = self.ls.counters
         for topic in topics:
+            t0 = time.perf_counter()
             arrays = encoder(topic)(self.role, ins, outs)
-            self._pubs[topic].publish_cdr(self._codecs[topic].encode(t_ns, *arrays))
+            data = self._codecs[topic].encode(t_ns, *arrays)
+            counters.encode_s += time.perf_counter() - t0
+            self._pubs[topic].publish_cdr(data)

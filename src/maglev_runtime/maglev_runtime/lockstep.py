@@ -67,7 +67,11 @@ class NodeCounters:
     compute_s: float = 0.0
     #: part of compute_s spent in publish calls (serialisation is in the phase, transport here)
     publish_s: float = 0.0
+    #: part of compute_s spent encoding outputs into messages (a node's own count, 0 if none)
+    encode_s: float = 0.0
     wait_s: float = 0.0
+    #: part of wait_s spent in the input callbacks (decoding and checking messages)
+    decode_s: float = 0.0
     messages_in: int = 0
     phase_s: dict = field(default_factory=dict)
     started_wall_s: float = 0.0
@@ -196,6 +200,7 @@ class LockstepNode:
     # ---------------------------------------------------------------- inputs
     def _make_cb(self, topic: str, codec) -> Callable[[bytes], None]:
         def cb(data: bytes) -> None:
+            t0 = time.perf_counter()
             self.counters.messages_in += 1
             if self.failure is not None:
                 return
@@ -203,6 +208,8 @@ class LockstepNode:
                 self._accept(topic, codec, data)
             except ContractViolation as exc:
                 self.fail("contract", str(exc))
+            finally:
+                self.counters.decode_s += time.perf_counter() - t0
 
         return cb
 

@@ -186,7 +186,8 @@ def test_clock_completes_a_run_and_stops_every_node():
 
 def test_deadlines_count_late_acknowledgements_per_node():
     """Step k is due at t0 + (k + 1) h: an acknowledgement after that is a miss, by how much
-    it was late is kept per node; the due step follows wall time."""
+    it was late is kept per node; the due step follows wall time.
+    """
     from maglev_runtime.clock import Deadlines
 
     d = Deadlines(0.001, ["a", "b"])
