@@ -96,3 +96,19 @@ def test_a_realtime_run_is_paced_to_wall_time_and_computes_the_same_numbers(tmp_
     a, b = read_run(free.mcap), read_run(paced.mcap)
     for t in (T.T_GAP_GMU, T.T_CURRENT, T.T_FORCE):
         assert a[t].raw == b[t].raw, t
+
+
+def test_figures_refuse_series_recorded_at_different_steps(tmp_path):
+    """A bag made with --record-every: the figures pair series step by step, so they refuse
+    (rather than pairing step 5 of one with step 1 of another).
+    """
+    import pytest
+
+    from maglev_app.studies.figures import deflection_trace
+
+    plan = RecordPlan((T.T_RING, T.T_FORCE), every=4)
+    res = run_single_nodes(SC, tmp_path / "dec", record=plan)
+    assert res.ok
+    with pytest.raises(ValueError, match="recorded at different steps"):
+        deflection_trace(res.mcap, beam=0)
+    deflection_trace(run_single_nodes(SC, tmp_path / "full").mcap, beam=0)  # every step: fine

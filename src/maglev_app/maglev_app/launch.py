@@ -105,8 +105,12 @@ def run_single_nodes(
         nodes += [ControllerNode(bus, models, g) for g in range(shape.n_groups)]
         # deterministic: the in-process bus delivers in publication order, the nodes work in this
         # order
+        # (real time: wait between periods instead of spinning; the order is the same)
         Executor(
-            bus, [n.ls for n in nodes] + [clock], idle_wait_s=0.0, interrupted=interrupted
+            bus,
+            [n.ls for n in nodes] + [clock],
+            idle_wait_s=clock.idle_wait_s if realtime else 0.0,
+            interrupted=interrupted,
         ).spin()
     finally:
         result = clock.finish()

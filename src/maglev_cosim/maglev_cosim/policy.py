@@ -108,6 +108,20 @@ class SafetyMonitor:
             f"at t = {vo.t_s:.4f} s, v = {self.policy.speed_kmh:g} km/h"
         )
 
+    def _pole_contact(self, vo: VehicleOutputs) -> str | None:
+        """Contact at a pole of the fine magnet model (its end poles are 0.645 m from the GMU's
+        half-magnet centre: a pitched magnet can touch there first), or None.
+        """
+        poles, n = vo.gap_force_m, len(vo.gap_gmu_m)
+        if poles.size <= n or poles.min() > self.policy.gap_contact_m:
+            return None
+        j = int(np.argmin(poles))
+        m = poles.size // n
+        return (
+            f"contact at pole {j % m} of {self._where(j // m, vo)}: pole gap "
+            f"{poles[j] * 1e3:.3f} mm <= contact limit {self.policy.gap_contact_m * 1e3:.3f} mm"
+        )
+
     def gap_cause(self, vo: VehicleOutputs, finite: bool | None = None) -> str | None:
         """The cause if the gaps or forces at step ``vo.k`` are non-finite or outside the window.
 
@@ -120,6 +134,9 @@ class SafetyMonitor:
                 f"numerical divergence (non-finite) at half magnet {self.names[bad]} "
                 f"at t = {vo.t_s:.4f} s"
             )
+        pole = self._pole_contact(vo)
+        if pole is not None:
+            return pole
         if gaps.min() >= p.gap_safe_min_m and gaps.max() <= p.gap_safe_max_m:
             return None
         lo, hi = gaps < p.gap_safe_min_m, gaps > p.gap_safe_max_m

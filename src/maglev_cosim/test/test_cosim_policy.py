@@ -31,6 +31,7 @@ def _outputs(gap, k=3, **over):
         gap_gmu_m=np.asarray(gap, float),
         gap_rate_gmu_m_s=z,
         gap_fap_m=z + 0.01,
+        gap_force_m=z + 0.01,
         z_gmu_m=z,
         zdd_gmu_m_s2=z,
         current_a=z + 30.0,
@@ -90,6 +91,23 @@ def test_contact_and_divergence_always_stop(stop):
         PhysicalFailure, match=r"numerical divergence \(non-finite qd, flux\) at step 3"
     ):
         _monitor(stop).check(_outputs([0.01] * N, qd=np.full(6, np.inf), flux=np.full(N, np.nan)))
+
+
+def test_contact_at_a_pole_of_the_fine_model_stops_the_run():
+    """Fine magnet model (6 force points per half magnet): an end pole touching stops the run
+    even while every GMU gap is inside the window; with one force point per half magnet the
+    force points are the FAPs and nothing changes.
+    """
+    poles = np.full(6 * N, 0.01)
+    poles[2 * 6 + 5] = 0.0003  # the rear pole of half magnet 2
+    with pytest.raises(
+        PhysicalFailure,
+        match=r"contact at pole 5 of half magnet s0_m00_h2 .*: pole gap 0\.300 mm <= contact",
+    ):
+        _monitor().check(_outputs([0.01] * N, gap_force_m=poles))
+    m = _monitor()
+    m.check(_outputs([0.01] * N, gap_force_m=np.full(N, 0.01)))
+    assert m.first_unsafe is None
 
 
 def test_actuator_limit_held_longer_than_allowed_stops():

@@ -5,7 +5,7 @@ The default records every data topic at every step.  For long runs a plan may na
 the topics (names or shell-style patterns) and record them only every N-th step; the topics the
 run's summary is computed from (:data:`SUMMARY_TOPICS`) are always recorded, at every step, so a
 limited bag still gives the same ``summary.json``.  The bag's ``maglev_run`` metadata says what
-was recorded (:meth:`RecordPlan.metadata`; ``RecordedRun.recording`` reads it back).
+was recorded (:meth:`RecordPlan.metadata`; ``RunData.recording`` reads it back).
 """
 
 from __future__ import annotations

@@ -342,6 +342,8 @@ class SimClock:
                 stalled[0] if stalled else None,
             )
         if self.completed >= self._target:
+            if self.deadlines is not None and self.deadlines.due(now) < self._target + 1:
+                return progressed  # real time: the last step's period has not ended yet
             if self._target < self.n_steps - 1:
                 phys = sorted(
                     (f for f in self.failures if f.get("kind") == "physical"),

@@ -209,7 +209,8 @@ class LockstepNode:
             except ContractViolation as exc:
                 self.fail("contract", str(exc))
             finally:
-                self.counters.decode_s += time.perf_counter() - t0
+                if self.counters.first_grant_wall_s is not None:  # as wait_s: run time only
+                    self.counters.decode_s += time.perf_counter() - t0
 
         return cb
 

@@ -216,3 +216,37 @@ def test_recorder_over_zenoh(tmp_path):
     # offered QoS from the publisher's liveliness token: a keep_all publisher is announced as
     # keep_last 42, what its rmw_zenoh key delivers (docs/runtime.md, "Observers")
     assert run["/air_gaps"].qos == [QoS("reliable", "volatile", "keep_last", 42)]
+
+
+def test_decimated_steps_drop_their_other_topics_even_after_the_step_was_written(tmp_path):
+    """Every = 2, /a at every step: a late /b message of a written odd step is dropped as
+    decimated, not reported as a duplicate; a second /a of a written step still is.
+    """
+    from maglev_interfaces import msgs
+    from maglev_interfaces.codec import JointStateCodec
+    from maglev_runtime.bus.inproc import InprocBus
+    from maglev_runtime.recording.lockstep_recorder import LockstepRecorder
+    from maglev_runtime.recording.mcap_writer import McapRunWriter
+
+    js = msgs.JOINT_STATE
+    codec = JointStateCodec(["x"], ("position",))
+    h = 1_000_000
+    rec = LockstepRecorder(
+        InprocBus(),
+        McapRunWriter(tmp_path / "r.mcap"),
+        [("/a", js), ("/b", js)],
+        [],
+        h,
+        every=2,
+        every_step={"/a"},
+    )
+    for k in range(2):
+        rec.record_cdr("/a", js, codec.encode(k * h, [1.0]))
+    rec.record_cdr("/b", js, codec.encode(0, [2.0]))
+    assert rec.flush(1) == 1  # step 0 has /a and /b, step 1 only needs /a
+    rec.record_cdr("/b", js, codec.encode(1 * h, [2.0]))  # decimated step, late
+    assert rec.duplicates == [] and rec.decimated == 1
+    rec.record_cdr("/a", js, codec.encode(1 * h, [1.0]))
+    assert rec.duplicates == ["/a for step 1 arrived after that step was written"]
+    assert rec.finish(1) == rec.duplicates
+    rec.close()

@@ -229,7 +229,7 @@ def _half_magnet(phi_c, P, m, pm, j, sg, sat, bh, x, xp, dx, V, r, J):
         nr = _network(x, m, phi_c, P, sg, pl, a_fe, ell, n_p, sat, bh, V, r, J, True)
         if nr <= tol:
             return it
-        if nr >= best and t > 1e-3:  # backtrack along the last Newton step
+        if it > 0 and nr >= best and t > 1e-3:  # backtrack along the last Newton step
             t *= 0.5
             for k in range(n):
                 x[k] = xp[k] + t * dx[k]

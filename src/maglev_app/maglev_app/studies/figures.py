@@ -94,10 +94,19 @@ class DeflectionTrace:
 
 
 def common_steps(mcap, *states) -> int:
-    """Steps recorded on every one of the joint-state series ``states``; ValueError if none."""
+    """Steps recorded on every one of the joint-state series ``states``, which must be the same
+    steps (their first ``k`` stamps equal); ValueError if none, or if a series was recorded at
+    other steps (a bag made with ``--record-every``: the figures pair the series step by step).
+    """
     k = min(len(st.times) for st in states)
     if k == 0:
         raise ValueError(f"{mcap}: no recorded steps")
+    t0 = np.asarray(states[0].times[:k])
+    if any(not np.array_equal(np.asarray(st.times[:k]), t0) for st in states[1:]):
+        raise ValueError(
+            f"{mcap}: the series this figure pairs step by step were recorded at different "
+            "steps (recorded with --record-every?); record the run without it"
+        )
     return k
 
 

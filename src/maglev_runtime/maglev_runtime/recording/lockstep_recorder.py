@@ -78,11 +78,12 @@ class LockstepRecorder(Recorder):
             else:
                 self._other.setdefault(k, []).append((topic, msg_type, bytes(data)))
             return
+        if k % self.every and topic not in self._every_step:
+            # a decimated step's other topics: dropped (its step may be written already)
+            self.decimated += 1
+            return
         if k <= self.flushed:
             self.duplicates.append(f"{topic} for step {k} arrived after that step was written")
-            return
-        if k % self.every and topic not in self._every_step:
-            self.decimated += 1
             return
         box = self._buf.setdefault(k, {})
         if topic in box:
