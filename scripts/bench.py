@@ -855,7 +855,9 @@ def _md_counters(ref: dict) -> list[str]:
             "",
             "Per step [µs, wall time unless CPU]: the phases (compute) split into the physics, "
             "encoding outputs into messages and the publish calls; the bus's delivery (waiting) "
-            "with the input callbacks (decode and check); the process's CPU (all threads).",
+            "with the input callbacks (decode and check); the process's CPU (all threads). "
+            "Encode includes computing outputs made only for observation (the guideway's nodal "
+            "loads, eq. 5); decoding a phase's inputs from the received messages is physics.",
             "",
             "| node | compute | of it: physics | encode | publish | waiting | of it: decode | "
             "process CPU | messages in |",

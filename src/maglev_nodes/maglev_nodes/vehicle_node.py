@@ -35,7 +35,11 @@ class VehicleNode(RoleNode):
     def _diag(self) -> dict:
         """The first unsafe step of a run that goes on past it (``stop_on_unsafe: false``)."""
         cause = self.role.monitor.first_unsafe
-        return {} if cause is None else {"first_unsafe": cause}
+        out = {} if cause is None else {"first_unsafe": cause}
+        if self.role.sub.fine:  # the fine magnet model's pole networks (Newton)
+            failed, most = self.role.sub.newton
+            out.update({"newton_not_converged": int(failed), "newton_max_iterations": int(most)})
+        return out
 
 
 def main(argv: list[str] | None = None) -> int:
