@@ -486,6 +486,8 @@ TARGETS = {
 }
 #: (number of groups, ``Scenario.groups``) of the group-scaling cases
 GROUP_CASES = ((1, "all"), (3, "per-section"), (6, "8"), (12, "4"), (48, "per-magnet"))
+#: ``--quick`` (the CI smoke test) runs the ends of each scaling only: a case is a fresh process
+QUICK_GROUP_CASES = (GROUP_CASES[0], GROUP_CASES[-1])
 
 
 def _attempt(name, fn, *a, **kw):
@@ -514,14 +516,16 @@ def run_bench(quick: bool, out: Path) -> dict:
     # scaling (each case a fresh process: peak RSS is per case)
     res["scaling_track_length"] = _scaling_track_length(quick)
     gdur = 0.1 if quick else 0.5
-    res["scaling_groups"] = _scaling_groups(gdur)
+    res["scaling_groups"] = _scaling_groups(gdur, QUICK_GROUP_CASES if quick else GROUP_CASES)
     res["scaling_groups_processes"] = _scaling_groups_processes(
         gdur, quick, res["reference"]["mode_processes"]
     )
     tdur = 0.1 if quick else 0.5
     res["scaling_train_length"] = _scaling_train_length(tdur)
-    res["scaling_beam_modes"] = _scaling_beam_modes(tdur)
-    res["baseline_all_beams"] = _baseline_all_beams(200 if quick else 1000)
+    res["scaling_beam_modes"] = _scaling_beam_modes(tdur, (3, 12) if quick else (3, 6, 12))
+    res["baseline_all_beams"] = _baseline_all_beams(
+        200 if quick else 1000, (1000.0, 2000.0) if quick else (1000.0, 2000.0, 5000.0)
+    )
     res["magnet_models"] = _attempt("magnet models", magnet_model_cost, quick)
     res["speed_probe_after_ms"] = speed_probe_ms()
     res["bench_wall_s"] = time.perf_counter() - t_start
@@ -601,7 +605,7 @@ def _scaling_track_length(quick: bool) -> list[dict]:
     ]
 
 
-def _scaling_groups(gdur: float) -> list[dict]:
+def _scaling_groups(gdur: float, cases=GROUP_CASES) -> list[dict]:
     return [
         _attempt(
             f"groups {g}",
@@ -610,7 +614,7 @@ def _scaling_groups(gdur: float) -> list[dict]:
             900,
         )
         | {"groups": spec, "n_groups": g}
-        for g, spec in GROUP_CASES
+        for g, spec in cases
     ]
 
 
@@ -649,7 +653,7 @@ def _scaling_train_length(tdur: float) -> list[dict]:
     ]
 
 
-def _scaling_beam_modes(tdur: float) -> list[dict]:
+def _scaling_beam_modes(tdur: float, modes=(3, 6, 12)) -> list[dict]:
     return [
         _attempt(
             f"modes {nm}",
@@ -658,11 +662,11 @@ def _scaling_beam_modes(tdur: float) -> list[dict]:
             900,
         )
         | {"n_modes": nm}
-        for nm in (3, 6, 12)
+        for nm in modes
     ]
 
 
-def _baseline_all_beams(gsteps: int) -> list[dict]:
+def _baseline_all_beams(gsteps: int, lengths=(1000.0, 2000.0, 5000.0)) -> list[dict]:
     return [
         _attempt(
             f"guideway {kind} {L:g} m",
@@ -670,7 +674,7 @@ def _baseline_all_beams(gsteps: int) -> list[dict]:
             ["guideway", json.dumps({"track_m": L, "kind": kind, "n_steps": gsteps})],
             900,
         )
-        for L in (1000.0, 2000.0, 5000.0)
+        for L in lengths
         for kind in ("all_beams", "moving_boundaries")
     ]
 
@@ -1179,7 +1183,11 @@ def child_main(kind: str, spec_json: str) -> int:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="short cases (CI smoke test, ~2 min)")
+    ap.add_argument(
+        "--quick",
+        action="store_true",
+        help="short cases, the ends of each scaling only (CI smoke test, ~1 min)",
+    )
     ap.add_argument(
         "--out",
         default=os.environ.get("MAGLEV_BENCH_OUT", str(REPO / "bench")),

@@ -44,7 +44,7 @@ def test_bench_quick_writes_results(tmp_path):
     bd = res["breakdown"]["us_per_step"]
     assert {"guideway", "vehicle_magnets", "mpc_all_groups", "total"} <= set(bd)
     assert len(res["breakdown"]["mpc_groups"]) == 3
-    assert [c["n_groups"] for c in res["scaling_groups"]] == [1, 3, 6, 12, 48]
+    assert [c["n_groups"] for c in res["scaling_groups"]] == [1, 48]  # --quick: the ends
     assert all("error" not in c for c in res["scaling_groups"] + res["scaling_track_length"]), res[
         "scaling_groups"
     ]
