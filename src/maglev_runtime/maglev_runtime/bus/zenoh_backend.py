@@ -622,7 +622,9 @@ class ZenohBus(Bus):
         own = self._own_tokens()
         ents: dict[str, wire.Entity] = {}
         deadline = time.monotonic() + timeout_s
-        for attempt in range(5):
+        # until the deadline, not a fixed number of tries: on a busy machine five empty replies
+        # in a row came back within 0.3 s (a `maglev topic list` then printed nothing)
+        for attempt in itertools.count():
             ents = {}
             remaining = max(0.05, deadline - time.monotonic())
             for reply in self._session.liveliness().get(
@@ -638,7 +640,7 @@ class ZenohBus(Bus):
                     continue
             if ents and own <= ents.keys() or time.monotonic() > deadline:
                 break
-            time.sleep(0.02 * (attempt + 1))
+            time.sleep(min(0.02 * (attempt + 1), 0.1))
         with self._graph_lock:
             cache = dict(self._graph)
         return ZenohGraph.from_tokens({**cache, **ents}.values())
