@@ -32,7 +32,6 @@ import numpy as np
 from numba import njit
 
 from .magnet import (
-    MU0,
     ROW_DEN,
     ROW_EDDY_G,
     ROW_IRON_AREA,
@@ -47,7 +46,7 @@ from .magnet import (
     ROW_U_MAX,
     MagnetConstants,
 )
-from .magnet_fine import FineConstants, pole_network
+from .magnet_fine import FineConstants, iron_h, pole_network
 from .mechanics import CSRMatrix, MechanicsCSR
 
 
@@ -134,11 +133,8 @@ def magnets(phi, s, u, i_max, mag, u_current, F, phid, cur):
         F[j] = -ph * ph * dp / (2.0 * ppar * ppar)
         H = ph / ppar
         if mag.saturation:
-            b = ph / pm[ROW_IRON_AREA, j]
-            x = abs(b) / b_max
-            den = 1.0 + c_b * x + x**n1 * x
-            mur = 1.0 + (mu_i1 + c_a * x) / den
-            H = H + pm[ROW_IRON_LENGTH, j] * (b / (MU0 * mur))
+            h = iron_h(ph / pm[ROW_IRON_AREA, j], b_max, c_a, c_b, mu_i1, n1)[0]
+            H = H + pm[ROW_IRON_LENGTH, j] * h
         _coil(j, H, u, u_current, i_max, pm, mag.eddy, want_i, phid, cur)
 
 
