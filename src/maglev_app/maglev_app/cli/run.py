@@ -25,7 +25,7 @@ from maglev_app.results import summary_from_mcap
 from maglev_cosim import bringup
 from maglev_cosim.scenario import Scenario
 from maglev_cosim.scheduler import make_summary, run_single
-from maglev_nodes.record_plan import record_plan
+from maglev_nodes.record_plan import RecordPlan, record_plan
 from maglev_runtime.bus.router import load_config_file, parse_tcp_endpoint
 
 
@@ -193,9 +193,9 @@ def _number_option(name: str, value, lo: float, hi: float) -> None:
         raise ValueError(f"option {name} = {value!r} is out of range ({lo:g}, {hi:g}]")
 
 
-def validate_options(args: argparse.Namespace, shape: bringup.RunShape) -> None:
+def validate_options(args: argparse.Namespace, shape: bringup.RunShape) -> RecordPlan:
     """The options of ``maglev run`` (the scenario is checked by
-    :func:`maglev_cosim.bringup.validate`).
+    :func:`maglev_cosim.bringup.validate`); the recording plan they give.
     """
     _number_option("--discovery-timeout-s", args.discovery_timeout_s, 0.0, 86400.0)
     _number_option("--stall-timeout-s", args.stall_timeout_s, 0.0, 86400.0)
@@ -203,7 +203,7 @@ def validate_options(args: argparse.Namespace, shape: bringup.RunShape) -> None:
         load_config_file(args.zenoh_config)
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         raise ValueError(f"option --domain-id = {args.domain_id} is out of range [0, 232]")
-    record_plan(args.record_topics, args.record_every, shape)
+    plan = record_plan(args.record_topics, args.record_every, shape)
     if (args.record_topics is not None or args.record_every is not None) and args.mode == "direct":
         raise ValueError("--record-topics/--record-every: direct mode records no bag")
     if args.realtime and args.mode == "direct":
@@ -214,6 +214,7 @@ def validate_options(args: argparse.Namespace, shape: bringup.RunShape) -> None:
             f"option --external {', '.join(bad)}: not a node of this run; allowed: "
             f"{sorted(shape.node_names)}"
         )
+    return plan
 
 
 def _check_out(out: Path, overwrite: bool) -> None:
@@ -259,10 +260,13 @@ def run_direct(sc: Scenario, out: Path) -> dict:
 
 
 def run_bus(
-    sc: Scenario, out: Path, args: argparse.Namespace, interrupted
+    sc: Scenario,
+    out: Path,
+    args: argparse.Namespace,
+    interrupted,
+    plan: RecordPlan,
+    shape: bringup.RunShape,
 ) -> tuple[dict, launch.LaunchResult]:
-    shape = bringup.validate(sc)
-    plan = record_plan(args.record_topics, args.record_every, shape)
     if sc.mode == "single":
         res = launch.run_single_nodes(
             sc,
@@ -328,7 +332,7 @@ def main(args: argparse.Namespace) -> int:
         parse_tcp_endpoint(args.zenoh_router)
     models = bringup.build_models(sc)  # = bringup.validate(sc), and the delay checked on it
     bringup.control_delay_samples(models)
-    validate_options(args, models.shape)
+    plan = validate_options(args, models.shape)
     out = Path(args.out)
     _check_out(out, args.overwrite)
     # SIGINT/SIGTERM only set a flag: the run is stopped in order and the MCAP closed
@@ -341,7 +345,9 @@ def main(args: argparse.Namespace) -> int:
             signal.signal(signal.SIGINT, old[signal.SIGINT])
             summ = run_direct(sc, out)
         else:
-            summ, _res = run_bus(sc, out, args, lambda: seen[0] if seen else None)
+            summ, _res = run_bus(
+                sc, out, args, lambda: seen[0] if seen else None, plan, models.shape
+            )
     finally:
         for sig, h in old.items():
             signal.signal(sig, h)
