@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from maglev_app.studies.sweep import scenario_file_for
+from maglev_cosim.bringup import build_models
 from maglev_cosim.scenario import Scenario
 from maglev_cosim.scheduler import StepRecord, make_summary, run_single
 
@@ -46,8 +47,10 @@ class ModelRun:
     force_point_n: np.ndarray  # (k, n_f)
     beam_loads_n: np.ndarray  # (k, n_nodes): Fz on the watched beam's nodes
     wall_s: float
-    poles: int = 0
-    beam: int = WATCHED_BEAM
+    poles: int  # force application points per half magnet (1: the coarse model's FAP)
+    beam: int
+    span_m: float  # beam length [m]
+    s_des_m: float  # nominal gap [m]
 
 
 def run_model(
@@ -60,26 +63,21 @@ def run_model(
     if cfg is None:
         raise ValueError(f"--speeds: no packaged reference scenario at {speed_kmh:g} km/h")
     sc = Scenario.from_sources(cfg, magnet_model=model, duration_s=duration_s)
+    models = build_models(sc)
+    L = models.beam.params.span_m
     keep: dict[str, list] = {k: [] for k in ("x_fap", "x_f", "gap", "F", "loads")}
-    holder: dict = {}
 
     def on_step(rec: StepRecord) -> None:
         vo = rec.vehicle
-        model_beam = holder["beam"]
-        L = model_beam.params.span_m
         x_local = vo.x_force_m - beam * L
         on = (x_local >= 0.0) & (x_local <= L)
-        loads = model_beam.nodal_loads(x_local[on], vo.force_point_n[on])[:, 0]
+        loads = models.beam.nodal_loads(x_local[on], vo.force_point_n[on])[:, 0]
         keep["x_fap"].append(vo.x_fap_m)
         keep["x_f"].append(vo.x_force_m)
         keep["gap"].append(vo.gap_force_m)
         keep["F"].append(vo.force_point_n)
         keep["loads"].append(loads)
 
-    from maglev_cosim.bringup import build_models
-
-    models = build_models(sc)
-    holder["beam"] = models.beam
     t0 = time.perf_counter()
     res = run_single(sc, on_step=on_step, models=models)
     wall = time.perf_counter() - t0
@@ -91,8 +89,10 @@ def run_model(
         np.array(keep["F"]),
         np.array(keep["loads"]),
         wall,
-        int(getattr(models.magnets, "n_poles", 0)),
+        int(getattr(models.magnets, "n_poles", models.mech.n_hm)) // models.mech.n_hm,
         beam,
+        L,
+        float(models.mech.s_des_m),
     )
 
 
@@ -127,7 +127,14 @@ def pillar_view(run: ModelRun, hm: int, span_m: float, s_des: float, poles: int)
     }
 
 
-def compare(runs: dict[float, dict[str, ModelRun]], span_m: float, s_des: float) -> dict:
+def middle_pillar_view(run: ModelRun) -> tuple[str, dict]:
+    """:func:`pillar_view` of the run's middle reference half magnet (its name, the view)."""
+    name = run.summary["reference_half_magnets"]["middle"]
+    j = list(run.summary["max_rel_gap_error_by_half_magnet"]).index(name)
+    return name, pillar_view(run, j, run.span_m, run.s_des_m, run.poles)
+
+
+def compare(runs: dict[float, dict[str, ModelRun]]) -> dict:
     """The comparison's numbers per speed (the JSON of the study)."""
     out: dict = {}
     for v, pair in runs.items():
@@ -174,14 +181,11 @@ def compare(runs: dict[float, dict[str, ModelRun]], span_m: float, s_des: float)
         }
         row["wall_s"] = {m: pair[m].wall_s for m in MODELS}
         row["wall_ratio_fine_over_coarse"] = pair["fine"].wall_s / pair["coarse"].wall_s
-        refs = pair["fine"].summary["reference_half_magnets"]
-        names = list(pair["fine"].summary["max_rel_gap_error_by_half_magnet"])
-        j = names.index(refs["middle"])
-        pv = pillar_view(pair["fine"], j, span_m, s_des, pair["fine"].force_point_n.shape[1] // 48)
+        middle, pv = middle_pillar_view(pair["fine"])
         with np.errstate(invalid="ignore"):
             near = np.abs(pv["d_m"]) < 0.3
-            far = np.abs(np.abs(pv["d_m"]) - span_m / 2) < 2.0
-        row["pillar"] = {"half_magnet": refs["middle"]}
+            far = np.abs(np.abs(pv["d_m"]) - pair["fine"].span_m / 2) < 2.0
+        row["pillar"] = {"half_magnet": middle}
         for key, vals in (
             ("bend", pv["bend"]),
             ("force_spread", pv["force_spread"]),
@@ -272,9 +276,7 @@ def _fmt_pct(f, c) -> str:
     return ", ".join(f"{_pct(a, b):+.1f} %" for a, b in zip(_values(f), _values(c)))
 
 
-def figures(
-    runs: dict[float, dict[str, ModelRun]], table: dict, out: Path, span_m: float, s_des: float
-) -> list[Path]:
+def figures(runs: dict[float, dict[str, ModelRun]], out: Path) -> list[Path]:
     """Per-half-magnet gap errors, nodal loads on the watched beam, the pillar view."""
     import matplotlib
 
@@ -316,17 +318,13 @@ def figures(
     fig.savefig(paths[-1], dpi=110)
     plt.close(fig)
 
-    refs = pair["fine"].summary["reference_half_magnets"]
-    names = list(pair["fine"].summary["max_rel_gap_error_by_half_magnet"])
-    j = names.index(refs["middle"])
-    poles = pair["fine"].force_point_n.shape[1] // len(names)
-    pv = pillar_view(pair["fine"], j, span_m, s_des, poles)
+    middle, pv = middle_pillar_view(pair["fine"])
     order = np.argsort(pv["d_m"])
     fig, axes = plt.subplots(2, 1, figsize=(10, 5.5), sharex=True)
-    axes[0].plot(pv["d_m"][order], 1e6 * pv["bend"][order] * s_des, ".", ms=2)
+    axes[0].plot(pv["d_m"][order], 1e6 * pv["bend"][order] * pair["fine"].s_des_m, ".", ms=2)
     axes[0].set_ylabel("pole gaps off a line [µm]")
     axes[0].set_title(
-        f"{v:g} km/h, half magnet {refs['middle']}, fine model: the pole gaps' bend "
+        f"{v:g} km/h, half magnet {middle}, fine model: the pole gaps' bend "
         "(no pitch of the rigid magnet removes it)",
         fontsize=10,
     )
@@ -356,17 +354,11 @@ def main(argv: list[str] | None = None) -> int:
             r = run_model(v, m, args.duration_s, args.beam)
             runs[v][m] = r
             print(f"{v:g} km/h {m}: {r.wall_s:.1f} s, stable {r.summary['stable']}", flush=True)
-    any_run = runs[args.speeds[0]]["coarse"]
-    sc = Scenario.from_record(any_run.summary["scenario"], source="summary")
-    from maglev_cosim.bringup import build_models
-
-    models = build_models(sc)
-    span, s_des = models.beam.params.span_m, models.mech.s_des_m
-    table = compare(runs, span, s_des)
+    table = compare(runs)
     (out / "magnet_models.json").write_text(json.dumps(table, indent=2))
     md = report_md(table)
     (out / "magnet_models.md").write_text(md)
-    for p in figures(runs, table, out, span, s_des):
+    for p in figures(runs, out):
         print(p)
     print(md)
     return 0
