@@ -79,6 +79,7 @@ class SafetyMonitor:
     h_s : step [s]
     current_max_a : chopper current limit [A] (None: none)
     u_max_v : (n_hm,) voltage limits [V]
+    pole_owner : (n_poles,) half magnet of every pole of the fine magnet model (None: coarse)
     """
 
     def __init__(
@@ -88,8 +89,10 @@ class SafetyMonitor:
         h_s: float,
         current_max_a: float | None,
         u_max_v: np.ndarray,
+        pole_owner: np.ndarray | None = None,
     ) -> None:
         self.policy = policy
+        self._pole_owner = None if pole_owner is None else np.asarray(pole_owner)
         self.names = list(mech.half_magnet_names)
         self.sections = np.asarray(mech.half_magnet_section)
         self.h_s = float(h_s)
@@ -112,13 +115,14 @@ class SafetyMonitor:
         """Contact at a pole of the fine magnet model (its end poles are 0.645 m from the GMU's
         half-magnet centre: a pitched magnet can touch there first), or None.
         """
-        poles, n = vo.gap_force_m, len(vo.gap_gmu_m)
-        if poles.size <= n or poles.min() > self.policy.gap_contact_m:
+        owner, poles = self._pole_owner, vo.gap_force_m
+        if owner is None or poles.min() > self.policy.gap_contact_m:
             return None
         j = int(np.argmin(poles))
-        m = poles.size // n
+        hm = int(owner[j])
+        first = int(np.searchsorted(owner, hm))  # poles are ordered by half magnet
         return (
-            f"contact at pole {j % m} of {self._where(j // m, vo)}: pole gap "
+            f"contact at pole {j - first} of {self._where(hm, vo)}: pole gap "
             f"{poles[j] * 1e3:.3f} mm <= contact limit {self.policy.gap_contact_m * 1e3:.3f} mm"
         )
 

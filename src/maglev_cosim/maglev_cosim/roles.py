@@ -92,7 +92,12 @@ class VehicleRole:
             current_max_a=i_max,
         )
         self.monitor = SafetyMonitor(
-            RunPolicy.of(sc), mech, models.h_s, i_max, models.magnets.u_max_v
+            RunPolicy.of(sc),
+            mech,
+            models.h_s,
+            i_max,
+            models.magnets.u_max_v,
+            getattr(models.magnets, "pole_owner", None),
         )
         self.n_hm = mech.n_hm
         #: the last output phase's full outputs (for observation and recording)

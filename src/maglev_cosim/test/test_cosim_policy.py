@@ -45,9 +45,9 @@ def _outputs(gap, k=3, **over):
     return SimpleNamespace(**fields)
 
 
-def _monitor(stop_on_unsafe=True, hold=None, i_max=None):
+def _monitor(stop_on_unsafe=True, hold=None, i_max=None, pole_owner=None):
     pol = RunPolicy(0.003, 0.020, 0.0005, stop_on_unsafe, hold, 600.0)
-    return SafetyMonitor(pol, _mech(), 1e-3, i_max, np.full(N, 400.0))
+    return SafetyMonitor(pol, _mech(), 1e-3, i_max, np.full(N, 400.0), pole_owner)
 
 
 def test_safe_step_passes():
@@ -104,7 +104,9 @@ def test_contact_at_a_pole_of_the_fine_model_stops_the_run():
         PhysicalFailure,
         match=r"contact at pole 5 of half magnet s0_m00_h2 .*: pole gap 0\.300 mm <= contact",
     ):
-        _monitor().check(_outputs([0.01] * N, gap_force_m=poles))
+        _monitor(pole_owner=np.repeat(np.arange(N), 6)).check(
+            _outputs([0.01] * N, gap_force_m=poles)
+        )
     m = _monitor()
     m.check(_outputs([0.01] * N, gap_force_m=np.full(N, 0.01)))
     assert m.first_unsafe is None

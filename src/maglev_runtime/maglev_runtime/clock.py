@@ -100,7 +100,6 @@ class Deadlines:
         self.t0 = time.monotonic()
         self.misses = {n: 0 for n in nodes}
         self.max_late_s = {n: 0.0 for n in nodes}
-        self.steps = {n: 0 for n in nodes}
 
     def start(self) -> None:
         self.t0 = time.monotonic()
@@ -111,7 +110,6 @@ class Deadlines:
 
     def note(self, node: str, k: int, now: float) -> None:
         late = now - (self.t0 + (k + 1) * self.h_s)
-        self.steps[node] += 1
         if late > 0.0:
             self.misses[node] += 1
             self.max_late_s[node] = max(self.max_late_s[node], late)
