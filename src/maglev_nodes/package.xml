@@ -3,7 +3,7 @@
 <package format="3">
   <name>maglev_nodes</name>
   <version>0.2.0</version>
-  <description>ROS 2 nodes of the co-simulation: guideway_node, vehicle_node, controller_node and sim_clock, each wiring one core to topics.</description>
+  <description>ROS 2 nodes of the co-simulation: guideway_node, vehicle_node, controller_node and sim_clock, each wiring one core to topics, and node_container, which hosts several of them in one process.</description>
   <maintainer email="maintainers@maglev-cosim.invalid">maglev co-simulation maintainers</maintainer>
   <license>Apache-2.0</license>
 

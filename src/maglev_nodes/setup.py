@@ -12,7 +12,8 @@ setup(
     version="0.2.0",
     description=(
         "ROS 2 nodes of the co-simulation: guideway_node, vehicle_node, controller_node "
-        "and sim_clock, each wiring one core to topics."
+        "and sim_clock, each wiring one core to topics, and node_container, which hosts "
+        "several of them in one process."
     ),
     license="Apache-2.0",
     packages=find_packages(exclude=["test", "test.*"]),
@@ -45,6 +46,7 @@ setup(
             "vehicle_node = maglev_nodes.vehicle_node:main",
             "controller_node = maglev_nodes.controller_node:main",
             "sim_clock = maglev_nodes.sim_clock_node:main",
+            "node_container = maglev_nodes.node_container:main",
         ],
     },
 )

@@ -25,14 +25,19 @@ CONTROL = "/maglev/run_control"
 TIMING_TOPICS = {"/diagnostics", CONTROL}
 
 
-def _runs(tmp_path_factory, fields, router_port_name):
+def _runs(tmp_path_factory, fields, router_port_name, layout="per-node"):
+    """The scenario in every mode; ``layout``: the processes run's launch layout."""
     from runtime_util import free_port
 
     base = tmp_path_factory.mktemp(router_port_name)
     cfg = write_scenario(base / "scenario_in.yaml", **fields)
     out = {}
     for mode in ("processes", "single", "direct"):
-        extra = ("--zenoh-router", f"tcp/127.0.0.1:{free_port()}") if mode == "processes" else ()
+        extra = (
+            ("--zenoh-router", f"tcp/127.0.0.1:{free_port()}", "--layout", layout)
+            if mode == "processes"
+            else ()
+        )
         p = run_maglev(cfg, base / mode, mode, *extra)
         out[mode] = (p, base / mode)
     return out
@@ -66,7 +71,9 @@ DELAYED = {
 
 @pytest.fixture(scope="module")
 def delayed_runs(tmp_path_factory):
-    return _runs(tmp_path_factory, DELAYED, "delayed")
+    # the composed layout (clock, recorder, guideway and vehicle in one process, the
+    # controllers in another, intra-process delivery inside each): the same bytes as single
+    return _runs(tmp_path_factory, DELAYED, "delayed", layout="composed")
 
 
 def _summary(d):
@@ -204,6 +211,13 @@ def test_delayed_run_processes_equals_single_equals_direct(delayed_runs, stable_
     for mode, (p, _d) in delayed_runs.items():
         assert p.returncode == 0, f"{mode}: rc {p.returncode}\n{p.stderr[-3000:]}"
     run, sa = _assert_bus_runs_identical(delayed_runs)
+    sp = _summary(delayed_runs["processes"][1])
+    assert sp["layout"]["processes"] == [
+        ["sim_clock", "guideway_node", "vehicle_node"],
+        ["controller_node_0", "controller_node_1", "controller_node_2"],
+    ]
+    assert sp["exit_codes"] == {"sim_clock": 0, "container_1": 0}
+    assert sorted(sp["nodes"]) == sorted(sa["nodes"])  # every hosted node's counters
     n = round(DELAYED["duration_s"] / sa["step_s"])
     assert sa["stable"] is True and sa["sim_steps"] == n
     assert sa["scenario"]["control_delay_steps"] == 2

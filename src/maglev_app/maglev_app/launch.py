@@ -17,6 +17,7 @@ from typing import Callable
 
 import yaml
 
+from maglev_app.layout import Layout, parse_layout
 from maglev_cosim import bringup
 from maglev_cosim.scenario import Scenario
 from maglev_nodes.controller_node import ControllerNode
@@ -34,6 +35,7 @@ NODE_EXECUTABLES = {
     "guideway_node": "maglev_nodes.guideway_node",
     "vehicle_node": "maglev_nodes.vehicle_node",
     "controller_node": "maglev_nodes.controller_node",
+    "node_container": "maglev_nodes.node_container",
 }
 #: the ROS package of the node executables (``ros2 run maglev_nodes <exe>``)
 NODES_PACKAGE = "maglev_nodes"
@@ -60,6 +62,8 @@ class LaunchResult:
     processes: dict | None = None
     counters: dict = field(default_factory=dict)
     clock: dict = field(default_factory=dict)
+    #: processes runs: which nodes shared a process (:meth:`maglev_app.layout.Layout.record`)
+    layout: dict | None = None
 
     @property
     def ok(self) -> bool:
@@ -146,15 +150,26 @@ def _node_cmd(
     return cmd + list(extra)
 
 
+def _single_node_cmd(name: str, scen: Path, router: str, domain_id: int | None) -> list[str]:
+    exe = name if not name.startswith("controller_node_") else "controller_node"
+    extra = ["--group", name.rsplit("_", 1)[1]] if exe == "controller_node" else []
+    return _node_cmd(NODE_EXECUTABLES[exe], scen, router, domain_id, extra)
+
+
 def node_commands(
-    scen: Path, router: str, domain_id: int | None, shape: bringup.RunShape
+    scen: Path, router: str, domain_id: int | None, layout: Layout
 ) -> dict[str, list[str]]:
-    """The command line of every node process (without the clock)."""
+    """The command line of every process of ``layout`` but the clock's: a node's own
+    executable, or a ``node_container`` for several nodes.
+    """
     cmds = {}
-    for name in shape.node_names:
-        exe = name if not name.startswith("controller_node_") else "controller_node"
-        extra = ["--group", name.rsplit("_", 1)[1]] if exe == "controller_node" else []
-        cmds[name] = _node_cmd(NODE_EXECUTABLES[exe], scen, router, domain_id, extra)
+    for i, nodes in enumerate(layout.processes[1:], start=1):
+        if len(nodes) == 1:
+            cmd = _single_node_cmd(nodes[0], scen, router, domain_id)
+        else:
+            hosted = [a for n in nodes for a in ("--node", n)]
+            cmd = _node_cmd(NODE_EXECUTABLES["node_container"], scen, router, domain_id, hosted)
+        cmds[layout.process_name(i)] = cmd
     return cmds
 
 
@@ -165,19 +180,23 @@ def _log_tail(path: Path, n: int = 600) -> str:
         return ""
 
 
-def _read_counters(log: Path) -> dict | None:
-    """The JSON counters line a node prints at exit (see maglev_nodes.node_main.run_node)."""
+def _read_counters(log: Path) -> dict[str, dict]:
+    """The JSON counters lines the nodes of a process print at exit, by node name (see
+    maglev_nodes.node_main.report_exit).
+    """
     try:
         lines = log.read_text(errors="replace").splitlines()
     except OSError:
-        return None
-    for line in reversed(lines):
+        return {}
+    out = {}
+    for line in lines:
         if line.startswith('{"node"'):
             try:
-                return json.loads(line)["counters"]
+                rec = json.loads(line)
+                out[rec["node"]] = rec["counters"]
             except (ValueError, KeyError):
-                return None
-    return None
+                continue
+    return out
 
 
 class _Processes:
@@ -333,13 +352,13 @@ def _wait_for_router(router: str, clock: subprocess.Popen) -> None:
 def _start_nodes(
     ps: _Processes,
     cmds: dict[str, list[str]],
-    external: tuple[str, ...],
     on_started: Callable[[dict], None] | None,
 ) -> None:
-    """Start every node process not left to the user, then report all pids."""
+    """Start every node process (those left to the user are not in ``cmds``), then report all
+    pids.
+    """
     for name, cmd in cmds.items():
-        if name not in external:
-            ps.start(name, cmd)
+        ps.start(name, cmd)
     if on_started is not None:
         on_started({n: p.pid for n, p in ps.procs.items()})
 
@@ -357,9 +376,7 @@ def _processes_result(
     result has none.
     """
     counters = {
-        n: c
-        for n in ps.procs
-        if n != "sim_clock" and (c := _read_counters(ps.log_dir / f"{n}.log"))
+        node: c for n in ps.procs for node, c in _read_counters(ps.log_dir / f"{n}.log").items()
     }
     return LaunchResult(
         status,
@@ -392,9 +409,12 @@ def run_processes(
     zenoh_config: str | None = None,
     record: RecordPlan = RECORD_ALL,
     realtime: bool = False,
+    layout: str = "per-node",
 ) -> LaunchResult:
-    """Every node as its own OS process over Zenoh; the sim clock (with the recorder) first.
+    """The nodes as OS processes over Zenoh; the sim clock (with the recorder) first.
 
+    ``layout``: which nodes share a process (:mod:`maglev_app.layout`: per-node, composed or
+    a layout file).
     ``external``: node names not started here (the user starts them by hand, e.g. with
     ``scripts/start_node.sh``; the clock waits ``discovery_timeout_s`` for them).
     ``on_started(pids)`` is called once every process is started ({name: pid}).
@@ -404,6 +424,7 @@ def run_processes(
     sc = bringup.resolved(sc)
     shape = bringup.validate(sc)
     _check_external(external, shape)
+    lay = parse_layout(layout, shape, external)
     scen = write_scenario(sc, out)
     log_dir = log_dir or out / "logs"
     log_dir.mkdir(parents=True, exist_ok=True)
@@ -411,6 +432,7 @@ def run_processes(
     result_file = out / "clock_result.json"
     clock_extra = _clock_args(out, result_file, stall_timeout_s, discovery_timeout_s, overwrite)
     clock_extra += record.args() + (["--realtime"] if realtime else [])
+    clock_extra += [a for n in lay.processes[0][1:] for a in ("--compose", n)]
     if overwrite:
         result_file.unlink(missing_ok=True)
     t0 = time.perf_counter()
@@ -423,8 +445,7 @@ def run_processes(
         # nodes connect to the clock's router: start them once it listens (they would retry anyway)
         _wait_for_router(router, clock)
         if clock.poll() is None:
-            cmds = node_commands(scen, router, domain_id, shape)
-            _start_nodes(ps, cmds, external, on_started)
+            _start_nodes(ps, node_commands(scen, router, domain_id, lay), on_started)
         launcher_error, interrupted_by = _supervise(clock, ps, interrupted)
         # the clock has told everyone to stop; give them a moment, then make sure
         ps.wait_all(EXIT_GRACE_S)
@@ -435,4 +456,6 @@ def run_processes(
     status, err = _outcome(
         res, launcher_error, interrupted_by, clock.returncode if clock else None, log_dir
     )
-    return _processes_result(res, status, err, shape, wall, out, ps)
+    result = _processes_result(res, status, err, shape, wall, out, ps)
+    result.layout = lay.record()
+    return result

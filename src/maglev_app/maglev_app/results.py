@@ -25,7 +25,15 @@ from maglev_runtime.recording.reader import read_run
 from maglev_vehicle.mechanics import VehicleMechanics
 
 #: summary fields that depend on the machine or the execution mode, not on the simulation
-VOLATILE_FIELDS = ("wall_time_s", "real_time_factor", "mode", "nodes", "discovery_s", "exit_codes")
+VOLATILE_FIELDS = (
+    "wall_time_s",
+    "real_time_factor",
+    "mode",
+    "nodes",
+    "discovery_s",
+    "exit_codes",
+    "layout",
+)
 
 
 def _final_result(run) -> dict:

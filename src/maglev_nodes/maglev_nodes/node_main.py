@@ -118,15 +118,28 @@ def make_parser(node_name: str, extra_args=()) -> argparse.ArgumentParser:
     return p
 
 
-def connect_bus(args: argparse.Namespace, should_stop: Callable[[], bool] = lambda: False) -> Bus:
+def bus_kwargs(args: argparse.Namespace, intra_process: bool = False) -> dict:
+    """The backend's own options from the bus arguments (Zenoh: batching, config file, and
+    intra-process delivery for a process that hosts several nodes).
+    """
+    if args.backend != "zenoh":
+        return {}
+    return {
+        "express": args.zenoh_express,
+        "config_file": args.zenoh_config,
+        "intra_process": intra_process,
+    }
+
+
+def connect_bus(
+    args: argparse.Namespace,
+    should_stop: Callable[[], bool] = lambda: False,
+    intra_process: bool = False,
+) -> Bus:
     """Open the bus, retrying while the router is not up yet (ConnectionError after the
     timeout).
     """
-    kw = (
-        {"express": args.zenoh_express, "config_file": args.zenoh_config}
-        if args.backend == "zenoh"
-        else {}
-    )
+    kw = bus_kwargs(args, intra_process)
     deadline = time.monotonic() + max(0.0, args.connect_timeout_s)
     while True:
         try:
@@ -169,39 +182,25 @@ def exit_code(ls: LockstepNode) -> tuple[int, str | None]:
     return 0, None
 
 
-def run_node(
-    node_name: str,
-    build: Callable[[Bus, RunModels, argparse.Namespace], Any],
-    argv: list[str] | None = None,
-    extra_args=(),
-) -> int:
-    """Main of a node executable: ``build(bus, models, args)`` makes the node (with ``.ls``)."""
-    own, ros_args = split_ros_args(list(sys.argv[1:] if argv is None else argv))
-    args = make_parser(node_name, extra_args).parse_args(own)
-    signals: list[str] = []
-    for sig in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(sig, lambda s, _f: signals.append(signal.Signals(s).name))
-    try:
-        models = load_models(node_name, args, ros_args)  # every input checked before connecting
-    except ValueError as exc:
-        print(f"{node_name}: error: {exc}", file=sys.stderr)
-        return 2
-    try:
-        bus = connect_bus(args, lambda: bool(signals))
-    except (ConnectionError, ValueError) as exc:
-        print(f"{node_name}: error: {exc}", file=sys.stderr)
-        return 1
-    try:
-        try:
-            node = build(bus, models, args)
-        except ValueError as exc:
-            print(f"{node_name}: error: {exc}", file=sys.stderr)
-            return 2
+def worst_exit_code(codes: list[int]) -> int:
+    """The exit code of a process hosting nodes that ended with ``codes``: a failure (1) before
+    an interruption (130) before bad input (2) before success (0).
+    """
+    for rc in (1, 130, 2):
+        if rc in codes:
+            return rc
+    return 0
+
+
+def report_exit(nodes: list[Any]) -> int:
+    """Print each hosted node's outcome line and counters (the launcher reads them); the
+    process's exit code.
+    """
+    codes = []
+    for node in nodes:
         ls = node.ls
-        # the clock's stop comes once every node's last step is acknowledged and recorded:
-        # the executor runs until then, so closing the session cannot lose our last messages
-        Executor(bus, [ls], interrupted=lambda: signals[0] if signals else None).spin()
         rc, line = exit_code(ls)
+        codes.append(rc)
         if line:
             print(line, file=sys.stderr)
         print(
@@ -210,6 +209,51 @@ def run_node(
             ),
             file=sys.stderr,
         )
+    return worst_exit_code(codes)
+
+
+def run_node(
+    node_name: str,
+    build: Callable[[Bus, RunModels, argparse.Namespace], Any],
+    argv: list[str] | None = None,
+    extra_args=(),
+    intra_process: bool = False,
+    check: Callable[[RunModels, argparse.Namespace], None] | None = None,
+) -> int:
+    """Main of a node executable: ``build(bus, models, args)`` makes the node (with ``.ls``), or
+    a list of nodes that share the process (``intra_process``: delivered among them without
+    Zenoh).  ``check(models, args)`` refuses further options (ValueError) before connecting.
+    """
+    own, ros_args = split_ros_args(list(sys.argv[1:] if argv is None else argv))
+    args = make_parser(node_name, extra_args).parse_args(own)
+    signals: list[str] = []
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda s, _f: signals.append(signal.Signals(s).name))
+    try:
+        models = load_models(node_name, args, ros_args)  # every input checked before connecting
+        if check is not None:
+            check(models, args)
+    except ValueError as exc:
+        print(f"{node_name}: error: {exc}", file=sys.stderr)
+        return 2
+    try:
+        bus = connect_bus(args, lambda: bool(signals), intra_process)
+    except (ConnectionError, ValueError) as exc:
+        print(f"{node_name}: error: {exc}", file=sys.stderr)
+        return 1
+    try:
+        try:
+            built = build(bus, models, args)
+        except ValueError as exc:
+            print(f"{node_name}: error: {exc}", file=sys.stderr)
+            return 2
+        nodes = built if isinstance(built, list) else [built]
+        # the clock's stop comes once every node's last step is acknowledged and recorded:
+        # the executor runs until then, so closing the session cannot lose our last messages
+        Executor(
+            bus, [n.ls for n in nodes], interrupted=lambda: signals[0] if signals else None
+        ).spin()
+        rc = report_exit(nodes)
     finally:
         bus.close()
     return rc

@@ -16,12 +16,19 @@ import signal
 import sys
 from pathlib import Path
 
-from maglev_cosim.bringup import RunShape, validate
+from maglev_cosim.bringup import RunModels, RunShape, build_models, validate
 from maglev_cosim.scenario import Scenario
 from maglev_interfaces import msgs
 from maglev_interfaces import topics as T
 from maglev_interfaces.lockstep import TOPIC_DIAGNOSTICS
-from maglev_nodes.node_main import add_bus_args, check_bus_args, split_ros_args
+from maglev_nodes.node_container import build_nodes, check_names
+from maglev_nodes.node_main import (
+    add_bus_args,
+    bus_kwargs,
+    check_bus_args,
+    report_exit,
+    split_ros_args,
+)
 from maglev_nodes.record_plan import RECORD_ALL, SUMMARY_TOPICS, RecordPlan, record_plan
 from maglev_runtime.bus import create_bus
 from maglev_runtime.bus.base import Bus
@@ -209,17 +216,30 @@ def _parser() -> argparse.ArgumentParser:
         help="pace the run to wall time (step k granted at k h) and report deadline misses",
     )
     p.add_argument("--result", help="write the clock's result as JSON here")
+    p.add_argument(
+        "--compose",
+        action="append",
+        default=[],
+        metavar="NODE",
+        help="also host this node of the run in this process (repeatable; a composed layout: "
+        "messages among the hosted nodes, the clock and the recorder stay in the process)",
+    )
     add_bus_args(p)
     return p
 
 
-def _load(args: argparse.Namespace) -> tuple[Scenario, RunShape, RecordPlan]:
+def _load(
+    args: argparse.Namespace,
+) -> tuple[Scenario, RunShape, RecordPlan, RunModels | None]:
+    """Scenario, shape, recording plan, and the cores when the clock hosts nodes."""
     sc = Scenario.from_sources(args.scenario)
     shape = validate(sc)
     if args.window < 1:
         raise ValueError(f"--window {args.window} must be >= 1")
     check_bus_args(args)
-    return sc, shape, record_plan(args.record_topics, args.record_every, shape)
+    check_names(args.compose, shape.node_names, "--compose")
+    models = build_models(sc) if args.compose else None
+    return sc, shape, record_plan(args.record_topics, args.record_every, shape), models
 
 
 def _flag_signals() -> list[str]:
@@ -235,11 +255,7 @@ def _connect(args: argparse.Namespace, endpoint: str) -> tuple[RouterHandle | No
     nor embedding a router works (an embedded router is closed again then).
     """
     router = ensure_router(endpoint, args.zenoh_config)
-    kw = (
-        {"express": args.zenoh_express, "config_file": args.zenoh_config}
-        if args.backend == "zenoh"
-        else {}
-    )
+    kw = bus_kwargs(args, intra_process=bool(args.compose))
     try:
         bus = create_bus(args.backend, domain_id=args.domain_id, router=endpoint, **kw)
     except Exception:
@@ -266,12 +282,14 @@ def _open_node(
     )
 
 
-def _spin(bus: Bus, node: SimClockNode, signals: list[str]) -> dict:
-    """Run the clock to its end (or the first signal); its result, the recorder closed."""
+def _spin(bus: Bus, node: SimClockNode, signals: list[str], hosted: list) -> dict:
+    """Run the clock (and the ``hosted`` nodes, before it in each round) to its end (or the
+    first signal); its result, the recorder closed.
+    """
     try:
         Executor(
             bus,
-            [node],
+            [h.ls for h in hosted] + [node],
             idle_wait_s=node.idle_wait_s,
             interrupted=lambda: signals[0] if signals else None,
         ).spin()
@@ -301,7 +319,7 @@ def main(argv: list[str] | None = None) -> int:
     own, _ros = split_ros_args(list(sys.argv[1:] if argv is None else argv))
     args = _parser().parse_args(own)
     try:
-        sc, shape, plan = _load(args)
+        sc, shape, plan, models = _load(args)
     except ValueError as exc:
         print(f"sim_clock: error: {exc}", file=sys.stderr)
         return 2
@@ -329,7 +347,14 @@ def main(argv: list[str] | None = None) -> int:
         except FileExistsError as exc:
             print(f"sim_clock: error: {exc}", file=sys.stderr)
             return 2
-        out = _spin(bus, node, signals)
+        try:
+            hosted = build_nodes(args.compose, bus, models) if args.compose else []
+        except ValueError as exc:
+            node.finish()
+            print(f"sim_clock: error: {exc}", file=sys.stderr)
+            return 2
+        out = _spin(bus, node, signals, hosted)
+        report_exit(hosted)
     finally:
         bus.close()
         if router is not None:

@@ -187,3 +187,43 @@ def test_only_loopback_listeners():
         for b in buses:
             b.close()
         handle.close()
+
+
+def test_intra_process_delivery_local_once_remote_once(router):
+    """A composed layout's bus: a sample between two of its nodes is handed over in the process
+    (never through Zenoh, so exactly once), one to or from another session travels over Zenoh
+    (exactly once), in publication order per publisher, with sequence numbers and the same
+    graph as without intra-process delivery.
+    """
+    box = ZenohBus(domain_id=21, router=router, intra_process=True)
+    other = ZenohBus(domain_id=21, router=router)
+    try:
+        talker = box.create_node("talker")
+        pub = talker.create_publisher("/x", msgs.CLOCK)
+        local, remote, back = [], [], []
+        box.create_node("local").create_subscription("/x", msgs.CLOCK, local.append)
+        sub_back = box.create_node("back").create_subscription("/y", msgs.CLOCK, back.append)
+        other.create_node("remote").create_subscription("/x", msgs.CLOCK, remote.append)
+        pub_other = other.create_node("far").create_publisher("/y", msgs.CLOCK)
+        assert pub.wait_for_subscribers(5.0) and pub.subscriber_count() == 2
+        assert pub_other.wait_for_subscribers(5.0)
+        for k in range(50):
+            pub.publish(msgs.clock(k))
+            pub_other.publish(msgs.clock(100 + k))
+        deadline = time.monotonic() + 5
+        while (len(remote) < 50 or len(back) < 50) and time.monotonic() < deadline:
+            other.spin_once(0.02)
+            box.spin_once(0.02)
+        box.spin_once(0.3)
+        other.spin_once(0.3)
+        stamps = [msgs.stamp_ns(m.clock) for m in local]
+        assert stamps == list(range(50))  # once each, in order: no second copy via Zenoh
+        assert [msgs.stamp_ns(m.clock) for m in remote] == list(range(50))
+        assert [msgs.stamp_ns(m.clock) for m in back] == list(range(100, 150))
+        assert sub_back.lost == 0 and sub_back.last_info.sequence_number == 50
+        g = other.graph(query=True)
+        assert {"/talker", "/local", "/back"} <= set(g.nodes())
+        assert len(g.subscriber_tokens("/x")) == 2
+    finally:
+        box.close()
+        other.close()

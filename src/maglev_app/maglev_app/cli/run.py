@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from maglev_app import launch
+from maglev_app.layout import parse_layout
 from maglev_app.results import summary_from_mcap
 from maglev_cosim import bringup
 from maglev_cosim.scenario import Scenario
@@ -137,6 +138,14 @@ def _add_bringup_options(p: argparse.ArgumentParser) -> None:
         "--zenoh-express",
         action="store_true",
         help="processes mode: send each sample at once instead of letting Zenoh batch them",
+    )
+    p.add_argument(
+        "--layout",
+        default="per-node",
+        metavar="per-node|composed|FILE",
+        help="processes mode: which nodes share an OS process: per-node (default, one each), "
+        "composed (clock + recorder + guideway + vehicle in one, the controllers in another; "
+        "intra-process delivery inside each) or a layout YAML file (docs/runtime.md)",
     )
     p.add_argument(
         "--external",
@@ -292,6 +301,7 @@ def run_bus(
             zenoh_config=args.zenoh_config,
             record=plan,
             realtime=args.realtime,
+            layout=args.layout,
         )
     if res.mcap.exists():
         summ = summary_from_mcap(res.mcap)
@@ -307,7 +317,19 @@ def run_bus(
         summ["stable"] = False
     if res.processes:
         summ["exit_codes"] = res.processes
+    if res.layout is not None:
+        summ["layout"] = res.layout
     return summ, res
+
+
+def _check_processes_options(args: argparse.Namespace, mode: str) -> None:
+    """ValueError when an option of the processes mode is given to another mode or is bad."""
+    if args.external and mode != "processes":
+        raise ValueError("--external is only meaningful with --mode processes")
+    if args.layout != "per-node" and mode != "processes":
+        raise ValueError("--layout is only meaningful with --mode processes")
+    if mode == "processes":
+        parse_tcp_endpoint(args.zenoh_router)
 
 
 def main(args: argparse.Namespace) -> int:
@@ -326,13 +348,12 @@ def main(args: argparse.Namespace) -> int:
         magnet_model=args.magnet_model,
     ).with_irregularity_seed(args.irregularity_seed)
     mode = args.mode or sc.mode
-    if args.external and mode != "processes":
-        raise ValueError("--external is only meaningful with --mode processes")
-    if mode == "processes":
-        parse_tcp_endpoint(args.zenoh_router)
+    _check_processes_options(args, mode)
     models = bringup.build_models(sc)  # = bringup.validate(sc), and the delay checked on it
     bringup.control_delay_samples(models)
     plan = validate_options(args, models.shape)
+    if mode == "processes":
+        parse_layout(args.layout, models.shape, tuple(args.external))
     out = Path(args.out)
     _check_out(out, args.overwrite)
     # SIGINT/SIGTERM only set a flag: the run is stopped in order and the MCAP closed

@@ -17,6 +17,14 @@ it: a slow observer never holds the run back), and on the lock-step key
 subscriptions (the nodes' inputs, the lock-step topics, the recorder) take.
 transient_local uses Zenoh's advanced publisher/subscriber, as rmw_zenoh does.
 
+Intra-process delivery (``intra_process=True``, a composed layout's container): the bus hands
+each sample to the subscriptions of its own nodes itself, through the same FIFO and the same
+dispatch (bytes, attachment, sequence check), and Zenoh carries it only to other sessions
+(publishers with ``allowed_destination=REMOTE``, subscribers with ``allowed_origin=REMOTE``):
+a sample between two nodes of one process never enters Zenoh, as with rclcpp's intra-process
+communication.  The graph is unchanged: every node, publisher and subscription still declares
+its token.
+
 Session: client mode connecting to the router (see :mod:`maglev_runtime.bus.router`),
 or peer mode listening on ``tcp/127.0.0.1:0``; multicast scouting always off.
 
@@ -167,13 +175,23 @@ def _reliability(qos: QoS) -> "zenoh.Reliability":
     return zenoh.Reliability.BEST_EFFORT
 
 
-def _declare_publisher(session, key: str, qos: QoS, block: bool, express: bool):
+def _locality(remote_only: bool) -> "zenoh.Locality":
+    return zenoh.Locality.REMOTE if remote_only else zenoh.Locality.ANY
+
+
+def _declare_publisher(
+    session, key: str, qos: QoS, block: bool, express: bool, remote_only: bool = False
+):
     """A Zenoh publisher on ``key``; for transient_local an advanced publisher whose cache keeps
     the last ``depth`` samples for late joiners, with sample-miss detection (500 ms sporadic
     heartbeat) when reliable, as rmw_zenoh's ``PublisherData::make`` declares it.
+    ``remote_only``: to other sessions only (intra-process delivery does the local ones).
     """
     opts = dict(
-        congestion_control=_ccontrol(block), reliability=_reliability(qos), express=express
+        congestion_control=_ccontrol(block),
+        reliability=_reliability(qos),
+        express=express,
+        allowed_destination=_locality(remote_only),
     )
     if qos.durability != "transient_local":
         return session.declare_publisher(key, **opts)
@@ -193,13 +211,16 @@ def _declare_publisher(session, key: str, qos: QoS, block: bool, express: bool):
     )
 
 
-def _declare_subscriber(session, key: str, qos: QoS, callback):
+def _declare_subscriber(session, key: str, qos: QoS, callback, remote_only: bool = False):
     """A Zenoh subscriber on ``key``; for transient_local an advanced subscriber that detects
     late publishers and queries their caches for up to ``depth`` samples (and recovers missed
     samples when reliable), as rmw_zenoh's ``SubscriptionData::init`` declares it.
+    ``remote_only``: samples of other sessions only (intra-process delivery brings the local
+    ones).
     """
+    origin = _locality(remote_only)
     if qos.durability != "transient_local":
-        return session.declare_subscriber(key, callback)
+        return session.declare_subscriber(key, callback, allowed_origin=origin)
     q = wire.best_available_qos(qos)
     return zenoh.ext.declare_advanced_subscriber(
         session,
@@ -210,6 +231,7 @@ def _declare_subscriber(session, key: str, qos: QoS, callback):
         if qos.reliability == "reliable"
         else None,
         subscriber_detection=True,
+        allowed_origin=origin,
     )
 
 
@@ -250,7 +272,7 @@ class _ZenohPublisher(Publisher):
         )
         self.gid = wire.gid_for_token(self.token_key)
         self._dds_type, self._hash = wire.dds_type_name(msg_type), wire.type_hash(msg_type)
-        session = bus._session
+        session, remote_only = bus._session, bus.intra_process
         # observers' copy: upstream's congestion rule for the announced profile (always DROP)
         self._pub = _declare_publisher(
             session,
@@ -258,11 +280,19 @@ class _ZenohPublisher(Publisher):
             qos,
             wire.congestion_blocks(self.announced_qos),
             bus.express,
+            remote_only,
         )
         # participants' copy: lossless where the lock-step needs it (block, never drop)
         self._ls_pub = _declare_publisher(
-            session, self.lockstep_key, qos, qos.reliability == "reliable", bus.express
+            session,
+            self.lockstep_key,
+            qos,
+            qos.reliability == "reliable",
+            bus.express,
+            remote_only,
         )
+        #: this process's subscriptions on this topic (intra-process delivery), else None
+        self._local = bus._local_subs.setdefault(topic, []) if remote_only else None
         self._token = session.liveliness().declare_token(self.token_key)
         self._seq = itertools.count(1)  # rmw_zenoh: first sample has sequence number 1
         self._closed = False
@@ -274,6 +304,8 @@ class _ZenohPublisher(Publisher):
             raise RuntimeError(f"publisher on {self.topic} was destroyed")
         att = wire.encode_attachment(next(self._seq), time.time_ns(), self.gid)
         data = data if isinstance(data, bytes) else bytes(data)
+        if self._local:
+            self._bus._deliver_local(self._local, self.msg_type, data, att)
         self._ls_pub.put(data, attachment=att)  # participants first: they are waiting for it
         self._pub.put(data, attachment=att)
 
@@ -347,6 +379,7 @@ class _ZenohSubscription(Subscription):
             qos,
             enclave=bus.enclave,
         )
+        self._bus_local = bus._local_subs
         #: info of the sample whose callback is running (None if it came without attachment)
         self.last_info: SampleInfo | None = None
         #: samples delivered, and samples missing by sequence-number gaps (per publisher GID)
@@ -370,7 +403,11 @@ class _ZenohSubscription(Subscription):
                 )
             )
 
-        self._sub = _declare_subscriber(bus._session, self.key, qos, on_sample)
+        self._sub = _declare_subscriber(
+            bus._session, self.key, qos, on_sample, remote_only=bus.intra_process
+        )
+        if bus.intra_process:
+            bus._local_subs.setdefault(topic, []).append(self)
         # token after the subscriber: whoever sees the token can already reach it
         self._token = bus._session.liveliness().declare_token(self.token_key)
 
@@ -401,6 +438,9 @@ class _ZenohSubscription(Subscription):
         """Withdraw the token and undeclare the Zenoh subscriber; queued samples are dropped."""
         if self.active:
             self.active = False
+            local = self._bus_local.get(self.topic)
+            if local is not None and self in local:
+                local.remove(self)
             self._token.undeclare()
             self._sub.undeclare()
 
@@ -466,6 +506,8 @@ class ZenohBus(Bus):
     extra_json5 : further Zenoh config inserts, ``{"key/path": "<json5 value>"}``
     config_file : JSON5 Zenoh config with TLS / user-password settings (docs/security.md)
     router_handle : an embedded router to close together with this bus
+    intra_process : deliver samples between this bus's own nodes without Zenoh (a composed
+        layout's container; see the module docstring)
     """
 
     backend = "zenoh"
@@ -481,8 +523,12 @@ class ZenohBus(Bus):
         extra_json5: dict[str, str] | None = None,
         router_handle: RouterHandle | None = None,
         config_file: str | None = None,
+        intra_process: bool = False,
     ) -> None:
         self.domain_id = resolve_domain_id(domain_id)
+        self.intra_process = bool(intra_process)
+        #: topic -> this bus's subscriptions on it (only with intra_process)
+        self._local_subs: dict[str, list[_ZenohSubscription]] = {}
         self.router = router or DEFAULT_ROUTER
         self.mode, self.express, self.enclave = mode, express, enclave
         conf = session_config(mode, [self.router], listen, extra_json5, config_file)
@@ -534,6 +580,16 @@ class ZenohBus(Bus):
         return self._router_handle
 
     # ------------------------------------------------------------------ delivery
+    def _deliver_local(
+        self, subs: list[_ZenohSubscription], msg_type: str, data: bytes, att: bytes
+    ) -> None:
+        """Queue a sample for this bus's own subscriptions of ``msg_type`` (intra-process)."""
+        now = time.time_ns()
+        put = self._queue.put
+        for sub in subs:
+            if sub.msg_type == msg_type:  # another type is another Zenoh key: not delivered
+                put((sub._dispatch, (data, att, now)))
+
     def spin_once(self, timeout_s: float | None = 0.0) -> int:
         """Run queued callbacks on this thread; wait up to ``timeout_s`` (None: forever) for the
         first.

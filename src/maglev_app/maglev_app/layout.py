@@ -1,0 +1,111 @@
+"""Launch layouts of a processes run: which nodes share an OS process.
+
+``per-node`` (default): the sim clock (with the recorder) and every node in its own process, as
+``ros2 run`` starts them.  ``composed``: two processes, as two ROS 2 component containers: the
+sim clock with the recorder, ``guideway_node`` and ``vehicle_node`` in one, every
+``controller_node_<g>`` in the other.  A layout file (YAML) names the processes itself::
+
+    processes:
+      - [sim_clock, guideway_node, vehicle_node]
+      - [controller_node_0, controller_node_1]
+
+(nodes it does not name run in their own process).  Inside a process, messages between its
+nodes never enter Zenoh (intra-process delivery of
+:class:`maglev_runtime.bus.zenoh_backend.ZenohBus`); between processes they travel as in the
+per-node layout.  The nodes are the same in every layout
+and so are the recorded bytes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+
+from maglev_cosim.bringup import RunShape
+from maglev_interfaces.topics import GUIDEWAY_NODE, VEHICLE_NODE
+
+CLOCK = "sim_clock"
+LAYOUTS = ("per-node", "composed")
+
+
+@dataclass(frozen=True)
+class Layout:
+    """The processes of a run: ``processes[0]`` holds the sim clock (first) and the nodes it
+    hosts; every further entry is one process (one node: its own executable; several: a
+    ``node_container``).
+    """
+
+    name: str
+    processes: tuple[tuple[str, ...], ...]
+
+    @property
+    def composed(self) -> bool:
+        """Some process hosts more than one node."""
+        return any(len(p) > 1 for p in self.processes)
+
+    def process_name(self, i: int) -> str:
+        """The name of process ``i`` (its log file, its key in exit codes): the clock's process
+        is ``sim_clock``, a single node's is the node's name, a container's ``container_<i>``.
+        """
+        p = self.processes[i]
+        if i == 0:
+            return CLOCK
+        return p[0] if len(p) == 1 else f"container_{i}"
+
+    def record(self) -> dict:
+        """What summary.json says of the layout."""
+        return {"name": self.name, "processes": [list(p) for p in self.processes]}
+
+
+def _from_file(path: Path) -> list[list[str]]:
+    try:
+        data = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise ValueError(f"--layout {path}: cannot read the layout file: {exc}") from exc
+    procs = data.get("processes") if isinstance(data, dict) else None
+    if not isinstance(procs, list) or not all(
+        isinstance(p, list) and p and all(isinstance(n, str) for n in p) for p in procs
+    ):
+        raise ValueError(
+            f"--layout {path}: needs 'processes:', a list of non-empty lists of node names"
+        )
+    return procs
+
+
+def parse_layout(spec: str, shape: RunShape, external: tuple[str, ...] = ()) -> Layout:
+    """The layout ``spec`` (per-node | composed | a YAML file) for a run of ``shape``; nodes in
+    ``external`` are started by the user and left out.  ValueError naming the problem.
+    """
+    nodes = list(shape.node_names)
+    if spec == "per-node":
+        groups: list[list[str]] = [[CLOCK]] + [[n] for n in nodes]
+    elif spec == "composed":
+        front = [CLOCK, GUIDEWAY_NODE, VEHICLE_NODE]
+        groups = [front, [n for n in nodes if n not in front]]
+    else:
+        path = Path(spec)
+        if not path.is_file():
+            raise ValueError(
+                f"--layout {spec}: must be one of {', '.join(LAYOUTS)} or a layout YAML file"
+            )
+        groups = _from_file(path)
+    allowed = [CLOCK] + nodes
+    named = [n for g in groups for n in g]
+    bad = sorted(set(named) - set(allowed))
+    if bad:
+        raise ValueError(
+            f"--layout {spec}: {', '.join(bad)}: no node of this run; allowed: {allowed}"
+        )
+    twice = sorted({n for n in named if named.count(n) > 1})
+    if twice:
+        raise ValueError(f"--layout {spec}: {', '.join(twice)} named in more than one place")
+    groups = groups + [[n] for n in allowed if n not in named]
+    if CLOCK in external:
+        raise ValueError("--external sim_clock: the clock is always started by the run")
+    groups = [[n for n in g if n not in external] for g in groups]
+    clock_group = next(g for g in groups if CLOCK in g)
+    rest = [tuple(g) for g in groups if g and g is not clock_group]
+    first = (CLOCK,) + tuple(n for n in clock_group if n != CLOCK)
+    return Layout(spec if spec in LAYOUTS else str(spec), (first, *rest))

@@ -1,0 +1,92 @@
+"""Launch layouts (``maglev run --layout``): which nodes share an OS process."""
+
+import pytest
+
+from maglev_app.layout import parse_layout
+from maglev_cosim.bringup import validate
+from maglev_cosim.scenario import Scenario
+
+CONTROLLERS = ("controller_node_0", "controller_node_1", "controller_node_2")
+
+
+@pytest.fixture(scope="module")
+def shape():
+    return validate(Scenario(speed_kmh=100.0, duration_s=0.01))
+
+
+def test_per_node_is_one_process_per_node(shape):
+    lay = parse_layout("per-node", shape)
+    assert lay.processes == (
+        ("sim_clock",),
+        ("guideway_node",),
+        ("vehicle_node",),
+        *((c,) for c in CONTROLLERS),
+    )
+    assert not lay.composed
+    assert [lay.process_name(i) for i in range(len(lay.processes))] == [
+        "sim_clock",
+        "guideway_node",
+        "vehicle_node",
+        *CONTROLLERS,
+    ]
+
+
+def test_composed_is_two_containers(shape):
+    lay = parse_layout("composed", shape)
+    assert lay.processes == (("sim_clock", "guideway_node", "vehicle_node"), CONTROLLERS)
+    assert lay.composed and lay.process_name(1) == "container_1"
+    assert lay.record() == {
+        "name": "composed",
+        "processes": [["sim_clock", "guideway_node", "vehicle_node"], list(CONTROLLERS)],
+    }
+
+
+def test_layout_file_names_processes_and_the_rest_run_alone(shape, tmp_path):
+    f = tmp_path / "layout.yaml"
+    f.write_text(
+        "processes:\n  - [guideway_node, sim_clock]\n  - [controller_node_0, controller_node_2]\n"
+    )
+    lay = parse_layout(str(f), shape)
+    # the clock first in its process; unnamed nodes each in their own
+    assert lay.processes == (
+        ("sim_clock", "guideway_node"),
+        ("controller_node_0", "controller_node_2"),
+        ("vehicle_node",),
+        ("controller_node_1",),
+    )
+
+
+def test_external_nodes_are_left_out(shape):
+    lay = parse_layout("composed", shape, external=("vehicle_node", *CONTROLLERS))
+    assert lay.processes == (("sim_clock", "guideway_node"),)
+
+
+@pytest.mark.parametrize(
+    "text, words",
+    [
+        ("processes:\n  - [sim_clock, tram_node]\n", ["tram_node", "no node of this run"]),
+        (
+            "processes:\n  - [sim_clock, vehicle_node]\n  - [vehicle_node]\n",
+            ["vehicle_node", "more than one place"],
+        ),
+        ("processes: [sim_clock]\n", ["non-empty lists of node names"]),
+        ("nodes: []\n", ["needs 'processes:'"]),
+        ("processes: [[]]\n", ["non-empty lists"]),
+        ("processes: [\n", ["cannot read"]),
+    ],
+)
+def test_bad_layout_files_are_refused_naming_the_problem(shape, tmp_path, text, words):
+    f = tmp_path / "layout.yaml"
+    f.write_text(text)
+    with pytest.raises(ValueError) as exc:
+        parse_layout(str(f), shape)
+    assert str(f) in str(exc.value)
+    for w in words:
+        assert w in str(exc.value)
+
+
+def test_unknown_layout_name_lists_the_choices(shape):
+    with pytest.raises(ValueError, match="per-node, composed or a layout YAML file"):
+        parse_layout("everything-in-one", shape)
+    with pytest.raises(ValueError, match="--external sim_clock"):
+        parse_layout("composed", shape, external=("sim_clock",))
