@@ -200,9 +200,12 @@ def test_intra_process_delivery_local_once_remote_once(router):
     try:
         talker = box.create_node("talker")
         pub = talker.create_publisher("/x", msgs.CLOCK)
-        local, remote, back = [], [], []
+        local, remote, back, back2 = [], [], [], []
         box.create_node("local").create_subscription("/x", msgs.CLOCK, local.append)
         sub_back = box.create_node("back").create_subscription("/y", msgs.CLOCK, back.append)
+        # two subscriptions of the process on one remote topic share one Zenoh subscriber
+        box.create_node("back2").create_subscription("/y", msgs.CLOCK, back2.append)
+        assert len(box._feeds) == 2
         other.create_node("remote").create_subscription("/x", msgs.CLOCK, remote.append)
         pub_other = other.create_node("far").create_publisher("/y", msgs.CLOCK)
         assert pub.wait_for_subscribers(5.0) and pub.subscriber_count() == 2
@@ -220,10 +223,15 @@ def test_intra_process_delivery_local_once_remote_once(router):
         assert stamps == list(range(50))  # once each, in order: no second copy via Zenoh
         assert [msgs.stamp_ns(m.clock) for m in remote] == list(range(50))
         assert [msgs.stamp_ns(m.clock) for m in back] == list(range(100, 150))
+        assert [msgs.stamp_ns(m.clock) for m in back2] == list(range(100, 150))
         assert sub_back.lost == 0 and sub_back.last_info.sequence_number == 50
         g = other.graph(query=True)
-        assert {"/talker", "/local", "/back"} <= set(g.nodes())
-        assert len(g.subscriber_tokens("/x")) == 2
+        assert {"/talker", "/local", "/back", "/back2"} <= set(g.nodes())
+        assert len(g.subscriber_tokens("/x")) == 2 and len(g.subscriber_tokens("/y")) == 2
+        box._nodes[("/", "back")].destroy()
+        assert len(box._feeds) == 2  # back2 still reads /y
+        box._nodes[("/", "back2")].destroy()
+        assert len(box._feeds) == 1
     finally:
         box.close()
         other.close()

@@ -403,11 +403,14 @@ class _ZenohSubscription(Subscription):
                 )
             )
 
-        self._sub = _declare_subscriber(
-            bus._session, self.key, qos, on_sample, remote_only=bus.intra_process
-        )
-        if bus.intra_process:
+        if bus.intra_process:  # remote samples through the bus's one feed of this key
+            self._feed: _RemoteFeed | None = bus._feed(self.key, qos)
+            self._feed.subs.append(self)
+            self._sub = None
             bus._local_subs.setdefault(topic, []).append(self)
+        else:
+            self._feed = None
+            self._sub = _declare_subscriber(bus._session, self.key, qos, on_sample)
         # token after the subscriber: whoever sees the token can already reach it
         self._token = bus._session.liveliness().declare_token(self.token_key)
 
@@ -442,6 +445,50 @@ class _ZenohSubscription(Subscription):
             if local is not None and self in local:
                 local.remove(self)
             self._token.undeclare()
+            if self._feed is not None:
+                self._feed.leave(self)
+            else:
+                self._sub.undeclare()
+
+
+class _RemoteFeed:
+    """The one Zenoh subscriber of an intra-process bus on one key and QoS: a sample from
+    another process crosses into this one once, and each of the bus's subscriptions on that key
+    gets it from the FIFO (as ROS 2 containers share a subscription per topic).
+    """
+
+    def __init__(self, bus: "ZenohBus", key: str, qos: QoS) -> None:
+        self._bus, self._id = bus, (key, qos)
+        self.subs: list[_ZenohSubscription] = []
+        push, fan_out = bus._queue.put, self._fan_out
+
+        def on_sample(sample) -> None:  # Zenoh thread: copy out and queue, nothing else
+            att = sample.attachment
+            push(
+                (
+                    fan_out,
+                    (
+                        sample.payload.to_bytes(),
+                        att.to_bytes() if att is not None else None,
+                        time.time_ns(),
+                    ),
+                )
+            )
+
+        self._sub = _declare_subscriber(bus._session, key, qos, on_sample, remote_only=True)
+
+    def _fan_out(self, payload: bytes, att: bytes | None, received_ns: int) -> bool:
+        delivered = False
+        for sub in list(self.subs):
+            delivered = sub._dispatch(payload, att, received_ns) is not False or delivered
+        return delivered
+
+    def leave(self, sub: "_ZenohSubscription") -> None:
+        """``sub`` is destroyed; the last one to leave undeclares the Zenoh subscriber."""
+        if sub in self.subs:
+            self.subs.remove(sub)
+        if not self.subs:
+            self._bus._feeds.pop(self._id, None)
             self._sub.undeclare()
 
 
@@ -529,6 +576,8 @@ class ZenohBus(Bus):
         self.intra_process = bool(intra_process)
         #: topic -> this bus's subscriptions on it (only with intra_process)
         self._local_subs: dict[str, list[_ZenohSubscription]] = {}
+        #: (key, QoS) -> the one Zenoh subscriber for remote samples (only with intra_process)
+        self._feeds: dict[tuple[str, QoS], _RemoteFeed] = {}
         self.router = router or DEFAULT_ROUTER
         self.mode, self.express, self.enclave = mode, express, enclave
         conf = session_config(mode, [self.router], listen, extra_json5, config_file)
@@ -580,6 +629,13 @@ class ZenohBus(Bus):
         return self._router_handle
 
     # ------------------------------------------------------------------ delivery
+    def _feed(self, key: str, qos: QoS) -> _RemoteFeed:
+        """The bus's remote feed of ``key`` with ``qos``, declared on first use."""
+        feed = self._feeds.get((key, qos))
+        if feed is None:
+            feed = self._feeds[(key, qos)] = _RemoteFeed(self, key, qos)
+        return feed
+
     def _deliver_local(
         self, subs: list[_ZenohSubscription], msg_type: str, data: bytes, att: bytes
     ) -> None:
