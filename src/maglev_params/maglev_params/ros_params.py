@@ -50,9 +50,10 @@ def as_files(paths: str | Path | Sequence[str | Path] | None) -> list[str]:
     return [str(p) for p in paths]
 
 
-class _Loader(yaml.SafeLoader):
+class _Loader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
     """YAML as ROS 2 reads a parameter file: ``1e9`` and ``1.0e9`` are doubles (YAML 1.1, and
-    so PyYAML, wants ``1.0e+9``); a quoted value stays a string.
+    so PyYAML, wants ``1.0e+9``); a quoted value stays a string.  Parsed by libyaml where
+    PyYAML has it (the same documents, ~10x faster: run start-up reads ~20 parameter files).
     """
 
 
