@@ -27,6 +27,7 @@ from maglev_nodes.sim_clock_node import SimClockNode
 from maglev_nodes.vehicle_node import VehicleNode
 from maglev_runtime.bus.inproc import InprocBus
 from maglev_runtime.bus.router import is_listening, parse_tcp_endpoint
+from maglev_runtime.bus.zenoh_backend import run_environment
 from maglev_runtime.executor import Executor
 
 #: executable -> module run with ``python -m`` (the console scripts call the same main())
@@ -206,7 +207,7 @@ class _Processes:
         self.log_dir, self.extra = log_dir, extra
         self.procs: dict[str, subprocess.Popen] = {}
         self._logs = {}
-        self._env = dict(os.environ, PYTHONUNBUFFERED="1")
+        self._env = run_environment(dict(os.environ, PYTHONUNBUFFERED="1"))
 
     def start(self, name: str, cmd: list[str]) -> subprocess.Popen:
         self._logs[name] = open(self.log_dir / f"{name}.log", "wb")

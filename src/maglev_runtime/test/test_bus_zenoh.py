@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import os
 import re
 import shutil
 import signal
 import subprocess
+import sys
 import time
 
 import numpy as np
@@ -235,3 +237,30 @@ def test_intra_process_delivery_local_once_remote_once(router):
     finally:
         box.close()
         other.close()
+
+
+def test_run_environment_tunes_the_zenoh_runtime_unless_the_user_did():
+    from maglev_runtime.bus.zenoh_backend import RUNTIME_SMALL_MACHINE, run_environment
+
+    assert run_environment({"A": "1"}) == {"A": "1", "ZENOH_RUNTIME": RUNTIME_SMALL_MACHINE}
+    mine = "(app: (worker_threads: 2))"
+    assert run_environment({"ZENOH_RUNTIME": mine})["ZENOH_RUNTIME"] == mine
+    # Zenoh parses it when it starts (a malformed value panics in zenoh.open); the session
+    # listens and connects nowhere, multicast scouting off
+    code = (
+        "import zenoh\n"
+        "c = zenoh.Config()\n"
+        "for k, v in (('scouting/multicast/enabled', 'false'), ('listen/endpoints', '[]'),\n"
+        "             ('connect/endpoints', '[]')):\n"
+        "    c.insert_json5(k, v)\n"
+        "zenoh.open(c).close()\n"
+        "print('ok')\n"
+    )
+    p = subprocess.run(
+        [sys.executable, "-c", code],
+        env=run_environment(dict(os.environ)),
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert p.stdout.strip() == "ok", p.stderr[-2000:]

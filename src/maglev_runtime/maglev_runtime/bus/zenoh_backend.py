@@ -71,6 +71,20 @@ if TYPE_CHECKING:
     import zenoh
 
 
+#: the Zenoh runtime's thread layout for the processes of a run on a small machine (the
+#: ``ZENOH_RUNTIME`` environment variable, read when Zenoh starts in a process): the receive and
+#: accept tasks hand over to the application pool, which has one worker thread.  Measured on
+#: 2 cores (bench/README.md): the reference run +8–24 % RTF per node, +5–25 % composed.
+RUNTIME_SMALL_MACHINE = "(rx: (handover: app), acc: (handover: app), app: (worker_threads: 1))"
+
+
+def run_environment(env: dict[str, str]) -> dict[str, str]:
+    """``env`` for a process of a run: :data:`RUNTIME_SMALL_MACHINE` unless ``env`` sets its
+    own ``ZENOH_RUNTIME``.
+    """
+    return {**env, "ZENOH_RUNTIME": env.get("ZENOH_RUNTIME") or RUNTIME_SMALL_MACHINE}
+
+
 def resolve_domain_id(domain_id: int | None) -> int:
     """Constructor argument, else ``ROS_DOMAIN_ID``, else 0."""
     if domain_id is None:
