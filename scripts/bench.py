@@ -198,8 +198,72 @@ def direct_rtf(duration_s: float) -> dict:
     }
 
 
+# ----------------------------------------------------------------------------- handover floor
+def _chunk(a: np.ndarray, b: np.ndarray, n: int = 40) -> None:
+    """~120 µs of small numpy work (the size of one node's share of a step)."""
+    for _ in range(n):
+        x = a @ b
+        x = np.sin(x) + x.sum()
+
+
+def _alternate(rd: int | None, wr: int | None, n: int, wait_first: bool, spin: bool) -> tuple:
+    """``n`` chunks, each after a byte from ``rd`` (blocking, or polling when ``spin``), each
+    followed by a byte to ``wr``; (compute µs per chunk, wall µs per chunk).
+    """
+    a, b = np.random.default_rng(0).random((60, 60)), np.ones(60)
+    comp = 0.0
+    t0 = time.perf_counter()
+    for k in range(n):
+        if rd is not None and (k or wait_first):
+            while True:
+                try:
+                    os.read(rd, 1)
+                    break
+                except BlockingIOError:
+                    pass
+        t = time.perf_counter()
+        _chunk(a, b)
+        comp += time.perf_counter() - t
+        if wr is not None:
+            os.write(wr, b"x")
+    return comp / n * 1e6, (time.perf_counter() - t0) / n * 1e6
+
+
+def handover_case(spec: dict) -> dict:
+    """The machine's cost of a lock step between two processes, without any middleware: the
+    same compute chunk alone, and alternating with a forked peer through two pipes (the peer
+    computes while this one waits), the waiting side blocked in read() or polling.
+    """
+    n = int(spec["n"])
+    out = {"n": n}
+    out["alone_compute_us"] = _alternate(None, None, n, False, False)[0]
+    for mode in ("blocking", "polling"):
+        r1, w1 = os.pipe()
+        r2, w2 = os.pipe()
+        if mode == "polling":
+            os.set_blocking(r1, False)
+            os.set_blocking(r2, False)
+        pid = os.fork()
+        if pid == 0:  # the peer: answers every chunk with one of its own
+            _alternate(r1, w2, n, True, mode == "polling")
+            os._exit(0)
+        comp, wall = _alternate(r2, w1, n, False, mode == "polling")
+        os.waitpid(pid, 0)
+        for fd in (r1, w1, r2, w2):
+            os.close(fd)
+        # a step is one chunk here and one in the peer: the handover is what is left of it
+        out[mode] = {
+            "compute_us": comp,
+            "step_us": wall,
+            "handover_us": max(wall - 2 * comp, 0.0) / 2,
+        }
+    return out
+
+
 # ----------------------------------------------------------------------------- bus runs
-def launch_run(mode: str, duration_s: float, groups: str = "per-section") -> dict:
+def launch_run(
+    mode: str, duration_s: float, groups: str = "per-section", layout: str = "per-node"
+) -> dict:
     from maglev_app import launch
     from maglev_cosim.scenario import Scenario
 
@@ -210,7 +274,11 @@ def launch_run(mode: str, duration_s: float, groups: str = "per-section") -> dic
             res = launch.run_single_nodes(sc, Path(td), overwrite=True)
         else:
             res = launch.run_processes(
-                sc, Path(td), router=f"tcp/127.0.0.1:{free_port()}", overwrite=True
+                sc,
+                Path(td),
+                router=f"tcp/127.0.0.1:{free_port()}",
+                overwrite=True,
+                layout=layout,
             )
         total = time.perf_counter() - t0
         recorded = _recorded_messages(res.mcap)
@@ -509,6 +577,9 @@ def run_bench(quick: bool, out: Path) -> dict:
     res: dict = {"quick": quick, "machine": machine_info(), "targets": dict(TARGETS)}
     _reference_runs(res, quick)
     res["zenoh_latency"] = _attempt("zenoh latency", zenoh_latency, 300 if quick else 2000)
+    res["handover"] = _attempt(
+        "handover", run_child, ["handover", json.dumps({"n": 500 if quick else 3000})], 300
+    )
     lockstep = _lockstep(res)
     if lockstep is not None:
         res["lockstep"] = lockstep
@@ -564,6 +635,13 @@ def _reference_runs(res: dict, quick: bool) -> None:
         _median_of,
         repeats,
         lambda: run_child(["launch", json.dumps({"mode": "processes", "duration_s": ref_s})], 900),
+    )
+    composed = {"mode": "processes", "duration_s": ref_s, "layout": "composed"}
+    ref["mode_composed"] = _attempt(
+        "mode processes, composed layout",
+        _median_of,
+        repeats,
+        lambda: run_child(["launch", json.dumps(composed)], 900),
     )
 
 
@@ -798,7 +876,13 @@ def _md_reference(r: dict) -> list[str]:
     rows = (
         ("direct scheduler (`run_single`)", "direct", 10, "(≥ 10 for single)"),
         ("`--mode single` (in-process bus)", "mode_single", 10, "≥ 10"),
-        ("`--mode processes` (Zenoh)", "mode_processes", 1, "≥ 1"),
+        ("`--mode processes` (Zenoh, one process per node)", "mode_processes", 1, "≥ 1"),
+        (
+            "`--mode processes --layout composed` (two processes, intra-process inside)",
+            "mode_composed",
+            2,
+            "≥ 2",
+        ),
     )
     for label, key, target, target_txt in rows:
         val = ref[key]
@@ -844,9 +928,16 @@ def _md_breakdown(bd: dict) -> list[str]:
     return L
 
 
+COUNTER_TITLES = {
+    "mode_single": "`--mode single`",
+    "mode_processes": "`--mode processes`",
+    "mode_composed": "`--mode processes --layout composed` (process CPU: the container's)",
+}
+
+
 def _md_counters(ref: dict) -> list[str]:
     L = []
-    for mode in ("mode_single", "mode_processes"):
+    for mode in ("mode_single", "mode_processes", "mode_composed"):
         run = ref.get(mode, {})
         cnt = run.get("counters") or {}
         steps = max(run.get("completed_steps") or 0, 1)
@@ -854,7 +945,7 @@ def _md_counters(ref: dict) -> list[str]:
             continue
         L += [
             "",
-            f"### Node counters, `--{mode.replace('_', ' ')}` (the nodes' own counters, also on "
+            f"### Node counters, {COUNTER_TITLES[mode]} (the nodes' own counters, also on "
             "/diagnostics)",
             "",
             "Per step [µs, wall time unless CPU]: the phases (compute) split into the physics, "
@@ -928,6 +1019,37 @@ def _md_latency(r: dict) -> list[str]:
                 f"{ls['processes_overhead_x_floor']:.2f}× the "
                 "floor (target ≤ 2×)."
             )
+    return L
+
+
+def _md_handover(h: dict) -> list[str]:
+    """The handover floor: what alternating two processes costs this machine by itself."""
+    if "blocking" not in h:
+        return []
+    L = [
+        "",
+        "## Lock-step handover between two processes (this machine, no middleware)",
+        "",
+        f"A {h['alone_compute_us']:.0f} µs numpy chunk alone, then alternating with a forked "
+        "peer through two pipes (each computes while the other waits), "
+        f"{h['n']} steps:",
+        "",
+        "| waiting side | compute µs per chunk | µs per step (2 chunks) | handover µs |",
+        "|---|---|---|---|",
+    ]
+    for mode in ("blocking", "polling"):
+        m = h[mode]
+        L.append(
+            f"| {mode} (read() {'blocks' if mode == 'blocking' else 'polls'}) | "
+            f"{m['compute_us']:.0f} | {m['step_us']:.0f} | {m['handover_us']:.0f} |"
+        )
+    b = h["blocking"]
+    L.append(
+        "\nAfter waiting for its peer a process computes the same chunk "
+        f"{b['compute_us'] / h['alone_compute_us']:.2f}× as long as alone, and every handover "
+        f"costs {b['handover_us']:.0f} µs: what a lock step that alternates between processes "
+        "pays this machine at every hop before any middleware."
+    )
     return L
 
 
@@ -1031,7 +1153,13 @@ def render_markdown(r: dict) -> str:
         + _md_breakdown(r["breakdown"])
         + _md_counters(r["reference"])
     )
-    L += _md_latency(r) + _md_scaling(r) + _md_baseline(r) + _md_magnet_models(r)
+    L += (
+        _md_latency(r)
+        + _md_handover(r.get("handover") or {})
+        + _md_scaling(r)
+        + _md_baseline(r)
+        + _md_magnet_models(r)
+    )
     L += ["", f"Benchmark wall time: {r['bench_wall_s']:.0f} s.", ""]
     L += ["", "## Targets: where they stand and what limits them", ""] + _limits(r)
     return "\n".join(L)
@@ -1047,6 +1175,9 @@ def _limits(r: dict) -> list[str]:
         L.append(_limit_single(single, direct))
     if proc.get("rtf") is not None:
         L.append(_limit_processes(proc, r["machine"]["cores"], zl.get("cpu_us_per_message")))
+    comp = ref.get("mode_composed", {})
+    if comp.get("rtf") is not None:
+        L.append(_limit_composed(comp, single, r.get("handover") or {}))
     ls = r.get("lockstep", {})
     if "processes_overhead_x_floor" in ls:
         L.append(
@@ -1094,6 +1225,49 @@ def _limit_single(single: dict, direct: float) -> str:
         "delivery, decode, "
         "finiteness check, lock-step bookkeeping and the MCAP writer, all Python)."
     )
+
+
+def _limit_composed(comp: dict, single: dict, handover: dict) -> str:
+    """The composed layout's target, against ``--mode single`` (the same nodes in one process)
+    and the machine's handover floor.
+    """
+    c_us, s_us = _us_per_step(comp), _us_per_step(single)
+    cnt = comp.get("counters") or {}
+    steps = max(comp.get("completed_steps") or 1, 1)
+    phys = {
+        n: (c.get("compute_s", 0) - c.get("encode_s", 0) - c.get("publish_s", 0)) / steps * 1e6
+        for n, c in cnt.items()
+    }
+    s_cnt = single.get("counters") or {}
+    s_steps = max(single.get("completed_steps") or 1, 1)
+    s_phys = {
+        n: (c.get("compute_s", 0) - c.get("encode_s", 0) - c.get("publish_s", 0)) / s_steps * 1e6
+        for n, c in s_cnt.items()
+    }
+    verdict = "met" if comp["rtf"] >= 2 else "not met"
+    line = (
+        f"- **Composed layout RTF ≥ 2: {verdict}** ({comp['rtf']:.3f}, {c_us:.0f} µs per step; "
+        f"the same nodes in one process, `--mode single`: {s_us:.0f} µs)."
+        if c_us and s_us
+        else f"- **Composed layout RTF ≥ 2: {verdict}** ({comp['rtf']:.3f})."
+    )
+    if "vehicle_node" in phys and "vehicle_node" in s_phys:
+        line += (
+            " Its two processes alternate twice per step (the vehicle's samples to the "
+            "controllers, their voltages back) and never work at once, so RTF 2 would need "
+            "the step faster than in one process. The vehicle's physics takes "
+            f"{phys['vehicle_node']:.0f} µs per step here against {s_phys['vehicle_node']:.0f} "
+            "µs in `--mode single`"
+        )
+        b = handover.get("blocking")
+        if b:
+            line += (
+                "; the machine alone, without middleware (handover table): compute after a "
+                f"wait ×{b['compute_us'] / handover['alone_compute_us']:.2f}, "
+                f"{b['handover_us']:.0f} µs per handover"
+            )
+        line += "."
+    return line
 
 
 def _limit_processes(proc: dict, cores: int, cpu_msg: float | None) -> str:
@@ -1172,8 +1346,15 @@ def child_main(kind: str, spec_json: str) -> int:
         out = scenario_case(spec)
     elif kind == "guideway":
         out = guideway_case(spec)
+    elif kind == "handover":
+        out = handover_case(spec)
     elif kind == "launch":
-        out = launch_run(spec["mode"], spec["duration_s"], spec.get("groups", "per-section"))
+        out = launch_run(
+            spec["mode"],
+            spec["duration_s"],
+            spec.get("groups", "per-section"),
+            spec.get("layout", "per-node"),
+        )
         out["peak_rss_mb"] = maxrss_mb()
     else:
         raise SystemExit(f"unknown child kind {kind!r}")

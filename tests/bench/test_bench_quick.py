@@ -34,11 +34,14 @@ def test_bench_quick_writes_results(tmp_path):
         "scaling_beam_modes",
         "baseline_all_beams",
         "magnet_models",
+        "handover",
         "targets",
     ):
         assert key in res, key
     assert {"cpu_model", "cores", "python", "numpy", "date"} <= set(res["machine"])
-    assert {"direct", "mode_single", "mode_processes"} <= set(res["reference"])
+    assert {"direct", "mode_single", "mode_processes", "mode_composed"} <= set(res["reference"])
+    ho = res["handover"]
+    assert ho["alone_compute_us"] > 0 and ho["blocking"]["step_us"] > 0, ho
     # the direct scheduler must run (the bus runs may fail and are then reported, not raised)
     assert res["reference"]["direct"]["rtf"] > 0 and res["reference"]["direct"]["stable"]
     bd = res["breakdown"]["us_per_step"]
