@@ -3,7 +3,8 @@
 #
 #   scripts/start_node.sh <node> [node options...]
 #
-#   <node>: sim_clock | guideway_node | vehicle_node | controller_node
+#   <node>: sim_clock | guideway_node | vehicle_node | controller_node | node_container
+#           (node_container --node NAME ...: several nodes in one process, docs/runtime.md)
 #   e.g.    scripts/start_node.sh controller_node --group 2 --scenario out/run1/scenario.yaml
 #
 # Which executable runs, first match wins:
@@ -17,15 +18,15 @@
 set -euo pipefail
 REPO="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 if [ $# -lt 1 ] || [ "$1" = "-h" ] || [ "$1" = "--help" ]; then
-    sed -n '2,17p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'
+    sed -n '2,18p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'
     exit 0
 fi
 NODE="$1"; shift
 # every node executable lives in the package maglev_nodes (ros2 run maglev_nodes <node>)
 PKG=maglev_nodes
 case "$NODE" in
-    sim_clock|guideway_node|vehicle_node|controller_node) ;;
-    *) echo "start_node.sh: unknown node '$NODE' (sim_clock, guideway_node, vehicle_node, controller_node)" >&2
+    sim_clock|guideway_node|vehicle_node|controller_node|node_container) ;;
+    *) echo "start_node.sh: unknown node '$NODE' (sim_clock, guideway_node, vehicle_node, controller_node, node_container)" >&2
        exit 2 ;;
 esac
 if [ -z "${MAGLEV_NO_ROS2:-}" ] && command -v ros2 >/dev/null 2>&1 && ros2 pkg prefix "$PKG" >/dev/null 2>&1; then
