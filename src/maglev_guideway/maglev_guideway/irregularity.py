@@ -42,7 +42,6 @@ from typing import Any
 import numpy as np
 import yaml
 from numba import njit
-from scipy.integrate import trapezoid
 
 from maglev_params.checks import check_number
 
@@ -372,6 +371,9 @@ def _harmonics(irr: Irregularity) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     lo, hi = irr.band_rad_m
     edges = np.geomspace(lo, hi, irr.n_harmonics + 1)
     fine = np.geomspace(edges[:-1], edges[1:], 17, axis=1)  # (n, 17) per bin
+    # imported here: scipy.integrate is ~0.15 s of every node process's start-up otherwise
+    from scipy.integrate import trapezoid
+
     power = trapezoid(irr._spectrum(fine), fine, axis=1)
     rng = np.random.default_rng([int(irr.seed), _HARMONICS])
     omega = edges[:-1] + rng.random(irr.n_harmonics) * np.diff(edges)
