@@ -258,8 +258,11 @@ def _print(summ: dict, quiet: bool) -> None:
         print(json.dumps({k: v for k, v in summ.items() if k not in _NOT_PRINTED}, indent=2))
 
 
-def run_direct(sc: Scenario, out: Path) -> dict:
-    res = run_single(sc)
+def run_direct(sc: Scenario, out: Path, models: bringup.RunModels | None = None) -> dict:
+    """The direct scheduler on ``models`` (built from ``sc`` if None: main has built them to
+    validate the scenario, and building them again cost ~0.13 s per run).
+    """
+    res = run_single(sc, models=models)
     summ = make_summary(res)
     np.savez_compressed(
         out / "timeseries.npz",
@@ -364,7 +367,7 @@ def main(args: argparse.Namespace) -> int:
     try:
         if mode == "direct":
             signal.signal(signal.SIGINT, old[signal.SIGINT])
-            summ = run_direct(sc, out)
+            summ = run_direct(sc, out, models)
         else:
             summ, _res = run_bus(
                 sc, out, args, lambda: seen[0] if seen else None, plan, models.shape
