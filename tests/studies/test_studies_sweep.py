@@ -135,3 +135,32 @@ def test_sweep_draws_its_stability_map(tmp_path):
     md = (out / "stability_map.md").read_text()
     assert "**my map**" in md and md.count("| ok |") == 1
     assert md.count(" s** s") == 1 and "x=" in md  # when and where the soft one left
+
+
+def test_a_warm_worker_run_equals_a_fresh_maglev_run(tmp_path):
+    """The sweep's runs share a warm worker process; a worker's second run records the same
+    bytes on every topic as ``maglev run`` of the same scenario in a fresh process.
+    """
+    from maglev_runtime.recording.reader import read_run
+
+    specs = S.plan(speeds=[200.0, 400.0], E_factors=[1.0], duration_s=0.05)
+    res = S.run_sweep(specs, tmp_path / "sw", jobs=1, mode="single", progress=None)
+    assert [r["status"] for r in res.rows] == ["completed", "completed"]
+    second = tmp_path / "sw" / specs[1].name
+    fresh = tmp_path / "fresh"
+    cp = subprocess.run(
+        [*MAGLEV, "run", "--config", str(second / "scenario.in.yaml"), "--mode", "single"]
+        + ["--out", str(fresh), "--quiet"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert cp.returncode == 0, cp.stderr
+    a, b = read_run(second / "run.mcap"), read_run(fresh / "run.mcap")
+    assert sorted(a.topics) == sorted(b.topics)
+    for topic in sorted(a.topics):
+        if topic in ("/diagnostics", "/maglev/run_control"):  # wall-clock numbers
+            continue
+        assert a[topic].raw == b[topic].raw, topic
+    log = (tmp_path / "sw" / "logs" / "workers.log").read_text()
+    assert "Traceback" not in log, log

@@ -1,8 +1,9 @@
 """Speed x stiffness sweep: run matrix, parallel runs, resumable, every outcome kept.
 
-Each run is its own OS process, ``python -m maglev_app.cli.main run --config
-DIR/<run>/scenario.in.yaml
---out DIR/<run>``, at most ``jobs`` at a time.  A run directory whose ``summary.json`` is valid
+Each run is ``maglev run --config DIR/<run>/scenario.in.yaml --out DIR/<run>``, at most ``jobs``
+at a time, in ``jobs`` warm worker processes (:mod:`maglev_app.studies.sweep_worker`: imported and
+warmed once, each run in it exactly as on the command line; a worker that dies fails only its
+run, and is replaced).  A run directory whose ``summary.json`` is valid
 (status ``completed`` or ``unstable``; for bus modes with its ``run.mcap``) is not rerun, so an
 interrupted sweep resumes where it stopped.  A run that goes unstable keeps its summary (the
 cause names the half magnet, x and t); a run that fails (crash, bad exit) gets a
@@ -16,6 +17,7 @@ import csv
 import json
 import math
 import os
+import select
 import subprocess
 import sys
 import time
@@ -267,10 +269,70 @@ def write_table(out: Path, rows: list[dict], meta: dict | None = None) -> tuple[
 
 
 # ---------------------------------------------------------------------- running
+#: a warm worker runs at most this many runs, then a fresh one takes over (bounds whatever a
+#: long sweep might accumulate in one process)
+WORKER_RUNS = 16
+
+
+class _Worker:
+    """A warm ``maglev run`` process (:mod:`maglev_app.studies.sweep_worker`)."""
+
+    def __init__(self, python: str, env: dict, log: Path) -> None:
+        self._log = open(log, "ab")
+        self.proc = subprocess.Popen(
+            [python, "-m", "maglev_app.studies.sweep_worker"],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=self._log,
+            env=env,
+            bufsize=0,  # unbuffered: a line read stays in no buffer that select() cannot see
+        )
+        self.runs = 0
+
+    def send(self, argv: list[str], log: Path) -> None:
+        self.runs += 1
+        self.proc.stdin.write((json.dumps({"argv": argv, "log": str(log)}) + "\n").encode())
+        self.proc.stdin.flush()
+
+    def result(self) -> int | None:
+        """The exit code of the run sent last once it ended (the worker's own if it died), else
+        None.
+        """
+        while select.select([self.proc.stdout], [], [], 0)[0]:
+            line = self.proc.stdout.readline()
+            if not line:  # the worker died
+                return self.proc.wait() or 1
+            try:
+                msg = json.loads(line)
+            except ValueError:  # not ours (a library printing on stdout while warming up)
+                continue
+            # (the other line a worker sends: {"ready": true} once warm)
+            if isinstance(msg, dict) and "rc" in msg:
+                return int(msg["rc"])
+        return None
+
+    @property
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def close(self, timeout_s: float = 30.0) -> None:
+        """End the worker: EOF on its stdin, then wait (killed after ``timeout_s``)."""
+        try:
+            self.proc.stdin.close()
+        except OSError:
+            pass
+        try:
+            self.proc.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+        self._log.close()
+
+
 @dataclass
 class _Running:
     spec: RunSpec
-    proc: subprocess.Popen
+    worker: _Worker
     started: float
     log: Path
 
@@ -283,11 +345,9 @@ class SweepResult:
     skipped: list[str] = field(default_factory=list)
 
 
-def _command(spec: RunSpec, run_dir: Path, mode: str, python: str) -> list[str]:
+def _command(run_dir: Path, mode: str) -> list[str]:
+    """``maglev`` arguments of one run of the sweep."""
     return [
-        python,
-        "-m",
-        "maglev_app.cli.main",
         "run",
         "--config",
         str(run_dir / "scenario.in.yaml"),
@@ -329,6 +389,16 @@ class _Sweep:
             "OMP_NUM_THREADS", "1"
         )  # each run is one process: no oversubscription of the cores
         self.env.setdefault("OPENBLAS_NUM_THREADS", "1")
+        self.idle: list[_Worker] = []
+
+    def _worker(self) -> _Worker:
+        """An idle warm worker, or a new one."""
+        while self.idle:
+            w = self.idle.pop()
+            if w.alive:
+                return w
+            w.close()
+        return _Worker(self.python, self.env, self.out / "logs" / "workers.log")
 
     def start(self, s: RunSpec) -> None:
         d = self.out / s.name
@@ -337,23 +407,23 @@ class _Sweep:
         (d / "scenario.in.yaml").write_text(yaml.safe_dump(s.scenario, sort_keys=True))
         log = self.out / "logs" / f"{s.name}.log"
         log.parent.mkdir(exist_ok=True)
-        with open(log, "w") as fh:
-            proc = subprocess.Popen(
-                _command(s, d, self.mode, self.python),
-                stdout=fh,
-                stderr=subprocess.STDOUT,
-                env=self.env,
-            )
-        self.running.append(_Running(s, proc, time.monotonic(), log))
-        self.say(f"[start] {s.name} ({s.scenario.get('duration_s')} s sim) pid {proc.pid}")
+        log.write_text("")
+        w = self._worker()
+        w.send(_command(d, self.mode), log)
+        self.running.append(_Running(s, w, time.monotonic(), log))
+        self.say(f"[start] {s.name} ({s.scenario.get('duration_s')} s sim) pid {w.proc.pid}")
 
     def reap(self, queued: int) -> None:
         """Collect every finished run's outcome."""
         for r in list(self.running):
-            rc = r.proc.poll()
+            rc = r.worker.result()
             if rc is None:
                 continue
             self.running.remove(r)
+            if r.worker.alive and r.worker.runs < WORKER_RUNS:
+                self.idle.append(r.worker)
+            else:
+                r.worker.close()
             wall = time.monotonic() - r.started
             self.walls.append(wall)
             self._report(r, self._outcome(r, rc, wall), wall, queued)
@@ -394,12 +464,10 @@ class _Sweep:
 
     def stop_all(self) -> None:
         for r in self.running:
-            r.proc.terminate()  # maglev run closes its MCAP on SIGTERM
-        for r in self.running:
-            try:
-                r.proc.wait(timeout=30)
-            except subprocess.TimeoutExpired:
-                r.proc.kill()
+            r.worker.proc.terminate()  # the run stops in order and closes its MCAP
+        for w in [r.worker for r in self.running] + self.idle:
+            w.close()
+        self.idle.clear()
 
 
 def run_sweep(
@@ -443,6 +511,8 @@ def run_sweep(
     except KeyboardInterrupt:
         sw.stop_all()
         raise
+    for w in sw.idle:
+        w.close()
     rows = [
         summary_row(s, out / s.name, sw.summaries.get(s.name), sw.failures.get(s.name))
         for s in specs
