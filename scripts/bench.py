@@ -260,6 +260,33 @@ def handover_case(spec: dict) -> dict:
     return out
 
 
+# ----------------------------------------------------------------------------- sweeps
+def sweep_rate(quick: bool) -> dict:
+    """``maglev sweep``'s throughput, start-up included: 200/400/600 km/h × E/E0 1.0/1.5, 2 s
+    each (``--quick``: two 0.1 s runs), ``--jobs 2``, recorded (``--mode single``) and direct.
+    """
+    from maglev_app.studies.sweep import plan, run_sweep
+
+    speeds, e_factors, dur = (
+        ([200.0], [1.0, 1.5], 0.1) if quick else ([200.0, 400.0, 600.0], [1.0, 1.5], 2.0)
+    )
+    out = {"runs": len(speeds) * len(e_factors), "duration_s": dur, "jobs": 2}
+    for mode in ("single", "direct"):
+        specs = plan(speeds=speeds, E_factors=e_factors, duration_s=dur)
+        with tempfile.TemporaryDirectory() as td:
+            t0 = time.perf_counter()
+            res = run_sweep(specs, Path(td), jobs=2, mode=mode, progress=None)
+            wall = time.perf_counter() - t0
+        sim = sum(r.get("simulated_s") or 0.0 for r in res.rows)
+        out[mode] = {
+            "wall_s": wall,
+            "sim_s": sim,
+            "sim_s_per_wall_s": sim / wall,
+            "statuses": sorted({r["status"] for r in res.rows}),
+        }
+    return out
+
+
 # ----------------------------------------------------------------------------- bus runs
 def launch_run(
     mode: str, duration_s: float, groups: str = "per-section", layout: str = "per-node"
@@ -598,6 +625,7 @@ def run_bench(quick: bool, out: Path) -> dict:
         200 if quick else 1000, (1000.0, 2000.0) if quick else (1000.0, 2000.0, 5000.0)
     )
     res["magnet_models"] = _attempt("magnet models", magnet_model_cost, quick)
+    res["sweep"] = _attempt("sweep", sweep_rate, quick)
     res["speed_probe_after_ms"] = speed_probe_ms()
     res["bench_wall_s"] = time.perf_counter() - t_start
     out.mkdir(parents=True, exist_ok=True)
@@ -1121,6 +1149,30 @@ def _md_baseline(r: dict) -> list[str]:
     return L
 
 
+def _md_sweep(sw: dict) -> list[str]:
+    if "single" not in sw:
+        return ["", "## Sweeps", "", f"not measured: {_status(sw)}"]
+    L = [
+        "",
+        f"## Sweeps (`maglev sweep`, {sw['runs']} runs of {sw['duration_s']:g} s, "
+        f"`--jobs {sw['jobs']}`, start-up included)",
+        "",
+        "| mode | wall s | simulated s | sim s per wall s | target | runs |",
+        "|---|---|---|---|---|---|",
+    ]
+    for mode, target in (("single", "≥ 10 (recorded)"), ("direct", "–")):
+        m = sw[mode]
+        L.append(
+            f"| `--mode {mode}` | {m['wall_s']:.1f} | {m['sim_s']:.1f} | "
+            f"{m['sim_s_per_wall_s']:.2f} | {target} | {', '.join(m['statuses'])} |"
+        )
+    L.append(
+        "\nEach job is a warm worker process that imports and loads the compiled kernels once "
+        "and runs its share of the runs one after the other."
+    )
+    return L
+
+
 def _md_magnet_models(r: dict) -> list[str]:
     mm = r.get("magnet_models") or {}
     if "ratio_vehicle" not in mm:
@@ -1159,6 +1211,7 @@ def render_markdown(r: dict) -> str:
         + _md_scaling(r)
         + _md_baseline(r)
         + _md_magnet_models(r)
+        + _md_sweep(r.get("sweep") or {})
     )
     L += ["", f"Benchmark wall time: {r['bench_wall_s']:.0f} s.", ""]
     L += ["", "## Targets: where they stand and what limits them", ""] + _limits(r)
@@ -1178,6 +1231,16 @@ def _limits(r: dict) -> list[str]:
     comp = ref.get("mode_composed", {})
     if comp.get("rtf") is not None:
         L.append(_limit_composed(comp, single, r.get("handover") or {}))
+    sw = (r.get("sweep") or {}).get("single")
+    if sw and single.get("rtf") is not None:
+        L.append(
+            "- **Recorded sweep ≥ 10 sim s per wall s: "
+            f"{'met' if sw['sim_s_per_wall_s'] >= 10 else 'not met'}** "
+            f"({sw['sim_s_per_wall_s']:.2f}). Start-up is paid once per job (warm workers); "
+            f"each job then simulates at `--mode single`'s RTF ({single['rtf']:.2f} here), so two "
+            f"jobs cannot exceed ≈ {2 * single['rtf']:.1f}: the target needs the single-mode step "
+            "itself ~5× faster (above)."
+        )
     ls = r.get("lockstep", {})
     if "processes_overhead_x_floor" in ls:
         L.append(

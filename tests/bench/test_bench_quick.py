@@ -35,11 +35,13 @@ def test_bench_quick_writes_results(tmp_path):
         "baseline_all_beams",
         "magnet_models",
         "handover",
+        "sweep",
         "targets",
     ):
         assert key in res, key
     assert {"cpu_model", "cores", "python", "numpy", "date"} <= set(res["machine"])
     assert {"direct", "mode_single", "mode_processes", "mode_composed"} <= set(res["reference"])
+    assert res["sweep"]["single"]["statuses"] == ["completed"], res["sweep"]
     ho = res["handover"]
     assert ho["alone_compute_us"] > 0 and ho["blocking"]["step_us"] > 0, ho
     # the direct scheduler must run (the bus runs may fail and are then reported, not raised)
