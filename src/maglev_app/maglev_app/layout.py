@@ -25,6 +25,7 @@ import yaml
 
 from maglev_cosim.bringup import RunShape
 from maglev_interfaces.topics import GUIDEWAY_NODE, VEHICLE_NODE
+from maglev_nodes.node_container import check_names
 
 CLOCK = "sim_clock"
 LAYOUTS = ("per-node", "composed")
@@ -93,14 +94,7 @@ def parse_layout(spec: str, shape: RunShape, external: tuple[str, ...] = ()) -> 
         groups = _from_file(path)
     allowed = [CLOCK] + nodes
     named = [n for g in groups for n in g]
-    bad = sorted(set(named) - set(allowed))
-    if bad:
-        raise ValueError(
-            f"--layout {spec}: {', '.join(bad)}: no node of this run; allowed: {allowed}"
-        )
-    twice = sorted({n for n in named if named.count(n) > 1})
-    if twice:
-        raise ValueError(f"--layout {spec}: {', '.join(twice)} named in more than one place")
+    check_names(named, allowed, f"--layout {spec}:")
     groups = groups + [[n] for n in allowed if n not in named]
     if CLOCK in external:
         raise ValueError("--external sim_clock: the clock is always started by the run")

@@ -64,10 +64,10 @@ def test_external_nodes_are_left_out(shape):
 @pytest.mark.parametrize(
     "text, words",
     [
-        ("processes:\n  - [sim_clock, tram_node]\n", ["tram_node", "no node of this run"]),
+        ("processes:\n  - [sim_clock, tram_node]\n", ["tram_node", "not a node of this run"]),
         (
             "processes:\n  - [sim_clock, vehicle_node]\n  - [vehicle_node]\n",
-            ["vehicle_node", "more than one place"],
+            ["vehicle_node", "given more than once"],
         ),
         ("processes: [sim_clock]\n", ["non-empty lists of node names"]),
         ("nodes: []\n", ["needs 'processes:'"]),

@@ -249,6 +249,27 @@ def _declare_subscriber(session, key: str, qos: QoS, callback, remote_only: bool
     )
 
 
+def _queueing(push: Callable, fn: Callable) -> Callable:
+    """A Zenoh callback that copies the sample out and queues ``fn(payload, attachment,
+    received_ns)`` for :meth:`ZenohBus.spin_once`: nothing else runs on the Zenoh thread.
+    """
+
+    def on_sample(sample) -> None:
+        att = sample.attachment
+        push(
+            (
+                fn,
+                (
+                    sample.payload.to_bytes(),
+                    att.to_bytes() if att is not None else None,
+                    time.time_ns(),
+                ),
+            )
+        )
+
+    return on_sample
+
+
 class _ZenohPublisher(Publisher):
     """Every sample goes out twice, with the same attachment (sequence number, GID):
 
@@ -401,22 +422,6 @@ class _ZenohSubscription(Subscription):
         self.lost = 0
         self._last_seq: dict[bytes, int] = {}
         self.active = True
-        push = bus._queue.put
-        dispatch = self._dispatch
-
-        def on_sample(sample) -> None:  # Zenoh thread: copy out and queue, nothing else
-            att = sample.attachment
-            push(
-                (
-                    dispatch,
-                    (
-                        sample.payload.to_bytes(),
-                        att.to_bytes() if att is not None else None,
-                        time.time_ns(),
-                    ),
-                )
-            )
-
         if bus.intra_process:  # remote samples through the bus's one feed of this key
             self._feed: _RemoteFeed | None = bus._feed(self.key, qos)
             self._feed.subs.append(self)
@@ -424,6 +429,7 @@ class _ZenohSubscription(Subscription):
             bus._local_subs.setdefault(topic, []).append(self)
         else:
             self._feed = None
+            on_sample = _queueing(bus._queue.put, self._dispatch)
             self._sub = _declare_subscriber(bus._session, self.key, qos, on_sample)
         # token after the subscriber: whoever sees the token can already reach it
         self._token = bus._session.liveliness().declare_token(self.token_key)
@@ -474,21 +480,7 @@ class _RemoteFeed:
     def __init__(self, bus: "ZenohBus", key: str, qos: QoS) -> None:
         self._bus, self._id = bus, (key, qos)
         self.subs: list[_ZenohSubscription] = []
-        push, fan_out = bus._queue.put, self._fan_out
-
-        def on_sample(sample) -> None:  # Zenoh thread: copy out and queue, nothing else
-            att = sample.attachment
-            push(
-                (
-                    fan_out,
-                    (
-                        sample.payload.to_bytes(),
-                        att.to_bytes() if att is not None else None,
-                        time.time_ns(),
-                    ),
-                )
-            )
-
+        on_sample = _queueing(bus._queue.put, self._fan_out)
         self._sub = _declare_subscriber(bus._session, key, qos, on_sample, remote_only=True)
 
     def _fan_out(self, payload: bytes, att: bytes | None, received_ns: int) -> bool:
