@@ -271,7 +271,7 @@ def sweep_rate(quick: bool) -> dict:
         ([200.0], [1.0, 1.5], 0.1) if quick else ([200.0, 400.0, 600.0], [1.0, 1.5], 2.0)
     )
     out = {"runs": len(speeds) * len(e_factors), "duration_s": dur, "jobs": 2}
-    for mode in ("single", "direct"):
+    for mode in ("single",) if quick else ("single", "direct"):
         specs = plan(speeds=speeds, E_factors=e_factors, duration_s=dur)
         with tempfile.TemporaryDirectory() as td:
             t0 = time.perf_counter()
@@ -1161,6 +1161,8 @@ def _md_sweep(sw: dict) -> list[str]:
         "|---|---|---|---|---|---|",
     ]
     for mode, target in (("single", "≥ 10 (recorded)"), ("direct", "–")):
+        if mode not in sw:  # --quick: the recorded sweep only
+            continue
         m = sw[mode]
         L.append(
             f"| `--mode {mode}` | {m['wall_s']:.1f} | {m['sim_s']:.1f} | "

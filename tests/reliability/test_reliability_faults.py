@@ -325,3 +325,41 @@ def test_a_sweep_survives_a_failing_run(tmp_path):
 
 def test_report_faults():
     print(f"\nfaults injected and survived in this file: {len(FAULTS)}: {FAULTS}")
+
+
+def test_a_sweep_worker_stopped_mid_run_is_not_reused(tmp_path):
+    """SIGTERM to the worker running a sweep's run: that run stops in order (exit 130, recorded
+    as failed, its bag readable) and its worker ends; the next runs go to a fresh worker and
+    complete.
+    """
+    import threading
+
+    from maglev_app.studies.sweep import RunSpec, run_sweep
+    from maglev_runtime.recording.reader import read_run
+
+    base = {"guideway": "rigid", "speed_kmh": 100.0}
+    specs = [
+        RunSpec("stopped", 100.0, 1.0, {**base, "duration_s": 600.0}),
+        RunSpec("next", 100.0, 1.0, {**base, "duration_s": 0.02}),
+        RunSpec("last", 100.0, 1.0, {**base, "duration_s": 0.02}),
+    ]
+    pids, timers = [], []
+
+    def progress(msg: str) -> None:
+        if msg.startswith("[start]") and " pid " in msg:
+            pid = int(msg.rsplit(" pid ", 1)[1].split()[0])
+            pids.append(pid)
+            if msg.startswith("[start] stopped"):
+                timers.append(threading.Timer(4.0, os.kill, (pid, signal.SIGTERM)))
+                timers[-1].start()
+
+    res = run_sweep(
+        specs, tmp_path / "sweep", jobs=1, mode="single", progress=progress, poll_s=0.1
+    )
+    rows = {r["name"]: r for r in res.rows}
+    assert rows["stopped"]["status"] == "failed" and "130" in rows["stopped"]["error"]
+    assert rows["next"]["status"] == "completed" and rows["last"]["status"] == "completed"
+    assert pids[1] != pids[0] and pids[2] == pids[1]  # a fresh worker, then reused
+    run = read_run(tmp_path / "sweep" / "stopped" / "run.mcap")
+    assert run.complete and len(run["/vehicle/air_gap_gmu"]) > 10
+    FAULTS.append("sweep: SIGTERM of a worker mid-run")

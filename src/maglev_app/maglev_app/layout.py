@@ -63,7 +63,7 @@ class Layout:
 def _from_file(path: Path) -> list[list[str]]:
     try:
         data = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as exc:
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
         raise ValueError(f"--layout {path}: cannot read the layout file: {exc}") from exc
     procs = data.get("processes") if isinstance(data, dict) else None
     if not isinstance(procs, list) or not all(

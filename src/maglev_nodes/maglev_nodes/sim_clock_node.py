@@ -28,6 +28,7 @@ from maglev_nodes.node_main import (
     check_bus_args,
     report_exit,
     split_ros_args,
+    worst_exit_code,
 )
 from maglev_nodes.record_plan import RECORD_ALL, SUMMARY_TOPICS, RecordPlan, record_plan
 from maglev_runtime.bus import create_bus
@@ -354,14 +355,15 @@ def main(argv: list[str] | None = None) -> int:
             print(f"sim_clock: error: {exc}", file=sys.stderr)
             return 2
         out = _spin(bus, node, signals, hosted)
-        report_exit(hosted)
+        hosted_rc = report_exit(hosted)
     finally:
         bus.close()
         if router is not None:
             router.close()
     if args.result:
         Path(args.result).write_text(json.dumps(out, indent=2))
-    return _report(node)
+    # the clock's own code, unless a node hosted here ended worse (e.g. no stop within linger)
+    return worst_exit_code([_report(node), hosted_rc])
 
 
 if __name__ == "__main__":

@@ -289,10 +289,15 @@ class _Worker:
         )
         self.runs = 0
 
-    def send(self, argv: list[str], log: Path) -> None:
+    def send(self, argv: list[str], log: Path) -> bool:
+        """Hand the worker a run; False if it is gone (its stdin closed)."""
         self.runs += 1
-        self.proc.stdin.write((json.dumps({"argv": argv, "log": str(log)}) + "\n").encode())
-        self.proc.stdin.flush()
+        try:
+            self.proc.stdin.write((json.dumps({"argv": argv, "log": str(log)}) + "\n").encode())
+            self.proc.stdin.flush()
+        except OSError:  # BrokenPipeError: the worker exited meanwhile
+            return False
+        return True
 
     def result(self) -> int | None:
         """The exit code of the run sent last once it ended (the worker's own if it died), else
@@ -326,6 +331,7 @@ class _Worker:
         except subprocess.TimeoutExpired:
             self.proc.kill()
             self.proc.wait()
+        self.proc.stdout.close()
         self._log.close()
 
 
@@ -409,7 +415,10 @@ class _Sweep:
         log.parent.mkdir(exist_ok=True)
         log.write_text("")
         w = self._worker()
-        w.send(_command(d, self.mode), log)
+        if not w.send(_command(d, self.mode), log):  # it died while idle: a fresh one
+            w.close()
+            w = self._worker()
+            w.send(_command(d, self.mode), log)
         self.running.append(_Running(s, w, time.monotonic(), log))
         self.say(f"[start] {s.name} ({s.scenario.get('duration_s')} s sim) pid {w.proc.pid}")
 
@@ -420,7 +429,8 @@ class _Sweep:
             if rc is None:
                 continue
             self.running.remove(r)
-            if r.worker.alive and r.worker.runs < WORKER_RUNS:
+            # a run that was interrupted (130) ends its worker too: never hand it another
+            if rc != 130 and r.worker.alive and r.worker.runs < WORKER_RUNS:
                 self.idle.append(r.worker)
             else:
                 r.worker.close()
@@ -437,6 +447,11 @@ class _Sweep:
                 "" if summ.get("stable") else f": {summ.get('unstable_cause')}"
             )
         tail = r.log.read_text()[-2000:] if r.log.exists() else ""
+        if not tail.strip():  # the worker failed outside the run (start-up): its own log
+            wlog = self.out / "logs" / "workers.log"
+            tail = f"(no output of the run; the worker's log {wlog}:)\n" + (
+                wlog.read_text()[-1500:] if wlog.exists() else ""
+            )
         fail = {
             "status": "failed",
             "exit_code": rc,
@@ -508,7 +523,7 @@ def run_sweep(
                 sw.start(queue.pop(0))
             time.sleep(poll_s)
             sw.reap(len(queue))
-    except KeyboardInterrupt:
+    except BaseException:  # Ctrl-C or an error of the sweep itself: stop the runs in order
         sw.stop_all()
         raise
     for w in sw.idle:

@@ -41,7 +41,9 @@ def run_one(argv: list[str], log: str) -> int:
         try:
             rc = main(argv)
         except SystemExit as exc:  # argparse and friends
-            rc = exc.code if isinstance(exc.code, int) else 1
+            rc = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+        except KeyboardInterrupt:  # Ctrl-C before the run's own handlers were installed
+            rc = 130
         except BaseException:  # noqa: BLE001 - a crash of one run is that run's failure
             import traceback
 
@@ -58,14 +60,17 @@ def run_one(argv: list[str], log: str) -> int:
 
 
 def main() -> int:
-    _warm()
-    print(json.dumps({"ready": True}), flush=True)
-    for line in sys.stdin:
-        req = json.loads(line)
-        rc = run_one(req["argv"], req["log"])
-        print(json.dumps({"rc": rc}), flush=True)
-        if rc == 130:  # interrupted: the sweep is stopping
-            break
+    try:
+        _warm()
+        print(json.dumps({"ready": True}), flush=True)
+        for line in sys.stdin:
+            req = json.loads(line)
+            rc = run_one(req["argv"], req["log"])
+            print(json.dumps({"rc": rc}), flush=True)
+            if rc == 130:  # interrupted: the sweep is stopping
+                break
+    except KeyboardInterrupt:  # Ctrl-C reaches the whole process group: end quietly
+        return 130
     return 0
 
 
