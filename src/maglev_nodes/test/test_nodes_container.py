@@ -5,7 +5,10 @@ import sys
 
 import pytest
 
+from maglev_nodes.node_container import check_names
 from maglev_nodes.node_main import worst_exit_code
+
+NODES = ["guideway_node", "vehicle_node", "controller_node_0", "controller_node_1"]
 
 
 @pytest.mark.parametrize(
@@ -16,26 +19,32 @@ def test_a_container_exits_with_its_worst_node(codes, rc):
 
 
 @pytest.mark.parametrize(
-    "nodes, words",
+    "names, words",
     [
         (["guideway_node", "tram_node"], ["--node tram_node", "not a node of this run"]),
         (["vehicle_node", "vehicle_node"], ["--node vehicle_node", "more than once"]),
-        (["controller_node_7"], ["controller_node_7", "controller_node_2"]),
+        (["controller_node_7"], ["controller_node_7", "controller_node_1"]),
     ],
 )
-def test_container_refuses_unknown_or_repeated_nodes(tmp_path, nodes, words):
+def test_unknown_or_repeated_nodes_are_refused_naming_them(names, words):
+    with pytest.raises(ValueError) as exc:
+        check_names(names, NODES)
+    for w in words:
+        assert w in str(exc.value)
+    check_names(["vehicle_node", "controller_node_1"], NODES)  # fine
+
+
+def test_container_refuses_before_connecting(tmp_path):
     scen = tmp_path / "s.yaml"
     scen.write_text("scenario: {speed_kmh: 100, duration_s: 0.01}\n")
-    args = [a for n in nodes for a in ("--node", n)]
     p = subprocess.run(
-        [sys.executable, "-m", "maglev_nodes.node_container", "--scenario", str(scen), *args]
+        [sys.executable, "-m", "maglev_nodes.node_container", "--scenario", str(scen)]
+        + ["--node", "vehicle_node", "--node", "tram_node"]
         + ["--zenoh-router", "tcp/127.0.0.1:1", "--connect-timeout-s", "0"],
         capture_output=True,
         text=True,
         timeout=60,
     )
-    # refused before connecting: no router listens at port 1, so a later refusal would be
-    # "cannot open a Zenoh client session" with exit code 1
-    assert p.returncode == 2, p.stderr
-    for w in words:
-        assert w in p.stderr, p.stderr
+    # no router listens at port 1: a refusal after connecting would be "cannot open a Zenoh
+    # client session" with exit code 1
+    assert p.returncode == 2 and "--node tram_node: not a node of this run" in p.stderr, p.stderr
