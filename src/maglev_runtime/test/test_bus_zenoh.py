@@ -210,7 +210,7 @@ def test_intra_process_delivery_local_once_remote_once(router):
         assert len(box._feeds) == 2
         other.create_node("remote").create_subscription("/x", msgs.CLOCK, remote.append)
         pub_other = other.create_node("far").create_publisher("/y", msgs.CLOCK)
-        assert pub.wait_for_subscribers(5.0) and pub.subscriber_count() == 2
+        assert pub.wait_for_subscribers(5.0, count=2) and pub.subscriber_count() == 2
         assert pub_other.wait_for_subscribers(5.0)
         for k in range(50):
             pub.publish(msgs.clock(k))
