@@ -414,7 +414,6 @@ class _ZenohSubscription(Subscription):
             qos,
             enclave=bus.enclave,
         )
-        self._bus_local = bus._local_subs
         #: info of the sample whose callback is running (None if it came without attachment)
         self.last_info: SampleInfo | None = None
         #: samples delivered, and samples missing by sequence-number gaps (per publisher GID)
@@ -425,8 +424,9 @@ class _ZenohSubscription(Subscription):
         if bus.intra_process:  # remote samples through the bus's one feed of this key
             self._feed: _RemoteFeed | None = bus._feed(self.key, qos)
             self._feed.subs.append(self)
-            self._sub = None
-            bus._local_subs.setdefault(topic, []).append(self)
+            #: the bus's subscriptions on this topic, which its publishers deliver to
+            self._local = bus._local_subs.setdefault(topic, [])
+            self._local.append(self)
         else:
             self._feed = None
             on_sample = _queueing(bus._queue.put, self._dispatch)
@@ -461,11 +461,9 @@ class _ZenohSubscription(Subscription):
         """Withdraw the token and undeclare the Zenoh subscriber; queued samples are dropped."""
         if self.active:
             self.active = False
-            local = self._bus_local.get(self.topic)
-            if local is not None and self in local:
-                local.remove(self)
             self._token.undeclare()
             if self._feed is not None:
+                self._local.remove(self)
                 self._feed.leave(self)
             else:
                 self._sub.undeclare()
