@@ -41,11 +41,6 @@ class Layout:
     name: str
     processes: tuple[tuple[str, ...], ...]
 
-    @property
-    def composed(self) -> bool:
-        """Some process hosts more than one node."""
-        return any(len(p) > 1 for p in self.processes)
-
     def process_name(self, i: int) -> str:
         """The name of process ``i`` (its log file, its key in exit codes): the clock's process
         is ``sim_clock``, a single node's is the node's name, a container's ``container_<i>``.
@@ -102,4 +97,4 @@ def parse_layout(spec: str, shape: RunShape, external: tuple[str, ...] = ()) -> 
     clock_group = next(g for g in groups if CLOCK in g)
     rest = [tuple(g) for g in groups if g and g is not clock_group]
     first = (CLOCK,) + tuple(n for n in clock_group if n != CLOCK)
-    return Layout(spec if spec in LAYOUTS else str(spec), (first, *rest))
+    return Layout(spec, (first, *rest))

@@ -22,7 +22,7 @@ def test_per_node_is_one_process_per_node(shape):
         ("vehicle_node",),
         *((c,) for c in CONTROLLERS),
     )
-    assert not lay.composed
+    assert all(len(p) == 1 for p in lay.processes)
     assert [lay.process_name(i) for i in range(len(lay.processes))] == [
         "sim_clock",
         "guideway_node",
@@ -34,7 +34,7 @@ def test_per_node_is_one_process_per_node(shape):
 def test_composed_is_two_containers(shape):
     lay = parse_layout("composed", shape)
     assert lay.processes == (("sim_clock", "guideway_node", "vehicle_node"), CONTROLLERS)
-    assert lay.composed and lay.process_name(1) == "container_1"
+    assert lay.process_name(1) == "container_1"
     assert lay.record() == {
         "name": "composed",
         "processes": [["sim_clock", "guideway_node", "vehicle_node"], list(CONTROLLERS)],

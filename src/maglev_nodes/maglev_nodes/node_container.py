@@ -30,9 +30,7 @@ NODE_NAME = "node_container"
 
 def build_node(name: str, bus: Bus, models: RunModels, linger_s: float = 10.0) -> RoleNode:
     """The node of this run named ``name`` on ``bus``; ValueError naming the allowed names."""
-    allowed = models.shape.node_names
-    if name not in allowed:
-        raise ValueError(f"--node {name}: not a node of this run; allowed: {sorted(allowed)}")
+    check_names([name], models.shape.node_names)
     if name == GUIDEWAY_NODE:
         return GuidewayNode(bus, models, linger_s)
     if name == VEHICLE_NODE:
