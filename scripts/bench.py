@@ -1292,23 +1292,23 @@ def _limit_single(single: dict, direct: float) -> str:
     )
 
 
+def _physics_us(run: dict) -> dict[str, float]:
+    """Each node's physics per step [µs] of a bus run: its phases without encoding and
+    publishing (as the node-counter tables count it).
+    """
+    steps = max(run.get("completed_steps") or 1, 1)
+    return {
+        n: (c.get("compute_s", 0) - c.get("encode_s", 0) - c.get("publish_s", 0)) / steps * 1e6
+        for n, c in (run.get("counters") or {}).items()
+    }
+
+
 def _limit_composed(comp: dict, single: dict, handover: dict) -> str:
     """The composed layout's target, against ``--mode single`` (the same nodes in one process)
     and the machine's handover floor.
     """
     c_us, s_us = _us_per_step(comp), _us_per_step(single)
-    cnt = comp.get("counters") or {}
-    steps = max(comp.get("completed_steps") or 1, 1)
-    phys = {
-        n: (c.get("compute_s", 0) - c.get("encode_s", 0) - c.get("publish_s", 0)) / steps * 1e6
-        for n, c in cnt.items()
-    }
-    s_cnt = single.get("counters") or {}
-    s_steps = max(single.get("completed_steps") or 1, 1)
-    s_phys = {
-        n: (c.get("compute_s", 0) - c.get("encode_s", 0) - c.get("publish_s", 0)) / s_steps * 1e6
-        for n, c in s_cnt.items()
-    }
+    phys, s_phys = _physics_us(comp), _physics_us(single)
     verdict = "met" if comp["rtf"] >= 2 else "not met"
     line = (
         f"- **Composed layout RTF ≥ 2: {verdict}** ({comp['rtf']:.3f}, {c_us:.0f} µs per step; "
