@@ -311,7 +311,6 @@ class _Worker:
                 msg = json.loads(line)
             except ValueError:  # not ours (a library printing on stdout while warming up)
                 continue
-            # (the other line a worker sends: {"ready": true} once warm)
             if isinstance(msg, dict) and "rc" in msg:
                 return int(msg["rc"])
         return None

@@ -62,7 +62,6 @@ def run_one(argv: list[str], log: str) -> int:
 def main() -> int:
     try:
         _warm()
-        print(json.dumps({"ready": True}), flush=True)
         for line in sys.stdin:
             req = json.loads(line)
             rc = run_one(req["argv"], req["log"])
