@@ -5,17 +5,11 @@ way, at the FAPs and GMUs) and against the plane rail.
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
+from cosim_test_util import SMOOTH, against_reference, smooth_rail_scenario
 
-from maglev_cosim.reference import run_reference
 from maglev_cosim.scenario import Scenario
-from maglev_cosim.scheduler import run_single
 from maglev_guideway.irregularity import Irregularity, load_profile
-
-S_DES = 0.010
-#: a smooth irregularity (unevenness and thermal bow: no steps) for the accuracy comparison
-SMOOTH = {"seed": 4, "psd_A_m_rad": 4.032e-8, "thermal_gradient_k": 10.0}
 
 
 def test_irregularity_field_forms_and_record():
@@ -59,15 +53,7 @@ def test_cosim_on_an_irregular_rail_matches_the_reference_and_differs_from_the_p
     """600 km/h on a rigid track with a smooth built geometry: the gap errors come from the
     geometry alone; co-simulation and reference agree within 2 % of the largest error.
     """
-    sc = Scenario(speed_kmh=600, duration_s=0.08, guideway="rigid", x_front_start_m=130.0).replace(
-        irregularity=Irregularity(**SMOOTH)
-    )
-    a = run_single(sc)
-    b = run_reference(sc, rtol=1e-8, atol=1e-11)
-    plane = run_single(sc.replace(irregularity=None))
-    err = np.abs(b.series["gap_gmu_m"] - S_DES).max()
-    pointwise = np.abs(a.series["gap_gmu_m"] - b.series["gap_gmu_m"]).max()
-    plane_err = np.abs(plane.series["gap_gmu_m"] - S_DES).max()
+    _a, err, pointwise, plane_err = against_reference(smooth_rail_scenario())
     print(
         f"\nirregular rigid rail, 600 km/h: max gap error {err * 1e6:.1f} um (plane rail "
         f"{plane_err * 1e6:.2f} um); co-simulation vs reference {pointwise * 1e6:.3f} um "

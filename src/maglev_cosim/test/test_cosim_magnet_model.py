@@ -7,15 +7,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from cosim_test_util import against_reference, smooth_rail_scenario
 
 from maglev_cosim.bringup import build_models
-from maglev_cosim.reference import run_reference
 from maglev_cosim.scenario import Scenario
 from maglev_cosim.scheduler import run_single
-from maglev_guideway.irregularity import Irregularity
-
-S_DES = 0.010
-SMOOTH = {"seed": 4, "psd_A_m_rad": 4.032e-8, "thermal_gradient_k": 10.0}
 
 
 def test_magnet_model_field():
@@ -35,21 +31,10 @@ def test_fine_model_cosim_matches_the_reference_on_an_irregular_rail():
     """600 km/h, rigid irregular track: co-simulation and reference within 2 % of the largest
     gap error; on the plane rail the fine model stays at its equilibrium (< 1 µm).
     """
-    sc = Scenario(
-        speed_kmh=600,
-        duration_s=0.08,
-        guideway="rigid",
-        x_front_start_m=130.0,
-        magnet_model="fine",
-    ).replace(irregularity=Irregularity(**SMOOTH))
-    a = run_single(sc)
-    b = run_reference(sc, rtol=1e-8, atol=1e-11)
+    sc = smooth_rail_scenario(magnet_model="fine")
+    a, err, pointwise, plane_err = against_reference(sc)
     coarse = run_single(sc.replace(magnet_model="coarse"))
-    plane = run_single(sc.replace(irregularity=None))
-    err = np.abs(b.series["gap_gmu_m"] - S_DES).max()
-    pointwise = np.abs(a.series["gap_gmu_m"] - b.series["gap_gmu_m"]).max()
     diff = np.abs(a.series["gap_gmu_m"] - coarse.series["gap_gmu_m"]).max()
-    plane_err = np.abs(plane.series["gap_gmu_m"] - S_DES).max()
     print(
         f"\nfine model, irregular rigid rail, 600 km/h: max gap error {err * 1e6:.1f} um; "
         f"co-simulation vs reference {pointwise * 1e6:.3f} um ({pointwise / err:.2%}); fine vs "
