@@ -344,13 +344,21 @@ def test_a_sweep_worker_stopped_mid_run_is_not_reused(tmp_path):
         RunSpec("last", 100.0, 1.0, {**base, "duration_s": 0.02}),
     ]
     pids, timers = [], []
+    bag = tmp_path / "sweep" / "stopped" / "run.mcap"
+
+    def stop_mid_run(pid: int) -> None:
+        # mid-run = after the bag's first 1 MiB chunk is on disk, however slow the warm-up is
+        deadline = time.monotonic() + 120.0
+        while time.monotonic() < deadline and (not bag.exists() or bag.stat().st_size < 1 << 20):
+            time.sleep(0.05)
+        os.kill(pid, signal.SIGTERM)
 
     def progress(msg: str) -> None:
         if msg.startswith("[start]") and " pid " in msg:
             pid = int(msg.rsplit(" pid ", 1)[1].split()[0])
             pids.append(pid)
             if msg.startswith("[start] stopped"):
-                timers.append(threading.Timer(4.0, os.kill, (pid, signal.SIGTERM)))
+                timers.append(threading.Thread(target=stop_mid_run, args=(pid,), daemon=True))
                 timers[-1].start()
 
     res = run_sweep(

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import signal
 import subprocess
 
 import pytest
@@ -164,3 +165,35 @@ def test_a_warm_worker_run_equals_a_fresh_maglev_run(tmp_path):
         assert a[topic].raw == b[topic].raw, topic
     log = (tmp_path / "sw" / "logs" / "workers.log").read_text()
     assert "Traceback" not in log, log
+
+
+def _catches_sigterm(pid: int) -> bool:
+    for line in open(f"/proc/{pid}/status"):
+        if line.startswith("SigCgt:"):
+            return bool(int(line.split()[1], 16) & (1 << (signal.SIGTERM - 1)))
+    return False
+
+
+def test_a_worker_terminated_while_warming_exits_130_not_killed():
+    """SIGTERM to a worker before any run's handlers are installed (it is still warming up)
+    ends it as an interrupted run (130), not by the default action (-15, nothing logged).
+    """
+    import sys
+    import time
+
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "maglev_app.studies.sweep_worker"],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    try:
+        deadline = time.monotonic() + 30.0
+        while not _catches_sigterm(proc.pid) and time.monotonic() < deadline:
+            time.sleep(0.005)
+        proc.send_signal(signal.SIGTERM)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, err.decode()[-2000:]
+    assert b"Traceback" not in err, err.decode()[-2000:]

@@ -9,13 +9,15 @@ function of its scenario whether it is a worker's first or tenth (tested byte fo
 
 Protocol (one JSON object per line): the sweep writes ``{"argv": [...], "log": PATH}`` to the
 worker's stdin; the worker answers ``{"rc": N}`` on its stdout once the run ended.  EOF on stdin
-ends the worker; so does a run that was interrupted (exit code 130).
+ends the worker; so does a run that was interrupted (exit code 130), and SIGINT/SIGTERM
+outside a run (the worker exits 130).
 """
 
 from __future__ import annotations
 
 import json
 import os
+import signal
 import sys
 
 
@@ -59,7 +61,15 @@ def run_one(argv: list[str], log: str) -> int:
     return int(rc or 0)
 
 
+def _interrupt(_signum: int, _frame: object) -> None:
+    raise KeyboardInterrupt
+
+
 def main() -> int:
+    # SIGTERM outside a run's own handlers (while warming, between runs, before a run installed
+    # them) ends the worker as Ctrl-C does: the run counts as interrupted (130), never as a
+    # worker killed by the default action with nothing in its log
+    signal.signal(signal.SIGTERM, _interrupt)
     try:
         _warm()
         for line in sys.stdin:
