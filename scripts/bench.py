@@ -289,7 +289,11 @@ def sweep_rate(quick: bool) -> dict:
 
 # ----------------------------------------------------------------------------- bus runs
 def launch_run(
-    mode: str, duration_s: float, groups: str = "per-section", layout: str = "per-node"
+    mode: str,
+    duration_s: float,
+    groups: str = "per-section",
+    layout: str = "per-node",
+    record_process: bool = True,
 ) -> dict:
     from maglev_app import launch
     from maglev_cosim.scenario import Scenario
@@ -298,7 +302,9 @@ def launch_run(
     with tempfile.TemporaryDirectory() as td:
         t0 = time.perf_counter()
         if mode == "single":
-            res = launch.run_single_nodes(sc, Path(td), overwrite=True)
+            res = launch.run_single_nodes(
+                sc, Path(td), overwrite=True, record_process=record_process
+            )
         else:
             res = launch.run_processes(
                 sc,
@@ -658,6 +664,14 @@ def _reference_runs(res: dict, quick: bool) -> None:
         repeats,
         lambda: run_child(["launch", json.dumps({"mode": "single", "duration_s": ref_s})], 600),
     )
+    # side by side: the bag written by the run's own thread, as before the writer process
+    inproc = {"mode": "single", "duration_s": ref_s, "record_process": False}
+    ref["mode_single_writer_in_process"] = _attempt(
+        "mode single, bag written in the run's thread",
+        _median_of,
+        repeats,
+        lambda: run_child(["launch", json.dumps(inproc)], 600),
+    )
     ref["mode_processes"] = _attempt(
         "mode processes",
         _median_of,
@@ -904,6 +918,12 @@ def _md_reference(r: dict) -> list[str]:
     rows = (
         ("direct scheduler (`run_single`)", "direct", 10, "(≥ 10 for single)"),
         ("`--mode single` (in-process bus)", "mode_single", 10, "≥ 10"),
+        (
+            "`--mode single`, the bag written in the run's thread (before: no writer process)",
+            "mode_single_writer_in_process",
+            10,
+            "(comparison)",
+        ),
         ("`--mode processes` (Zenoh, one process per node)", "mode_processes", 1, "≥ 1"),
         (
             "`--mode processes --layout composed` (two processes, intra-process inside)",
@@ -913,7 +933,7 @@ def _md_reference(r: dict) -> list[str]:
         ),
     )
     for label, key, target, target_txt in rows:
-        val = ref[key]
+        val = ref.get(key) or {}
         L.append(
             f"| {label} | {_fmt(val.get('rtf'), 3)}{_rtf_range(val)} | {target_txt} | "
             f"{_met(val, target)} | "
@@ -1227,7 +1247,7 @@ def _limits(r: dict) -> list[str]:
     direct = (bd.get("us_per_step") or {}).get("total")
     single, proc = ref.get("mode_single", {}), ref.get("mode_processes", {})
     if single.get("rtf") is not None and direct:
-        L.append(_limit_single(single, direct))
+        L.append(_limit_single(single, direct, ref.get("mode_single_writer_in_process")))
     if proc.get("rtf") is not None:
         L.append(_limit_processes(proc, r["machine"]["cores"], zl.get("cpu_us_per_message")))
     comp = ref.get("mode_composed", {})
@@ -1274,7 +1294,7 @@ def _us_per_step(run: dict) -> float | None:
     )
 
 
-def _limit_single(single: dict, direct: float) -> str:
+def _limit_single(single: dict, direct: float, inproc: dict | None = None) -> str:
     """The ``--mode single`` target against the direct scheduler's ``direct`` µs per step."""
     s_us = _us_per_step(single)
     msgs_step = (single.get("recorded_messages") or 0) / max(single.get("completed_steps") or 1, 1)
@@ -1287,8 +1307,13 @@ def _limit_single(single: dict, direct: float) -> str:
         f"{direct:.0f} µs per step, i.e. RTF {1000 / direct:.1f}; the in-process bus adds "
         f"{s_us - direct:.0f} µs per step for its {msgs_step:.0f} recorded messages per step "
         f"(≈ {(s_us - direct) / max(msgs_step, 1):.0f} µs per message: CDR encode, "
-        "delivery, decode, "
-        "finiteness check, lock-step bookkeeping and the MCAP writer, all Python)."
+        "delivery, decode, finiteness check, lock-step bookkeeping and handing each step to "
+        "the bag's writer process, all Python)."
+        + (
+            f" With the bag written in the run's own thread instead: RTF {inproc['rtf']:.2f}."
+            if (inproc or {}).get("rtf")
+            else ""
+        )
     )
 
 
@@ -1419,6 +1444,7 @@ def child_main(kind: str, spec_json: str) -> int:
             spec["duration_s"],
             spec.get("groups", "per-section"),
             spec.get("layout", "per-node"),
+            spec.get("record_process", True),
         )
         out["peak_rss_mb"] = maxrss_mb()
     else:

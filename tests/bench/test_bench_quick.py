@@ -40,7 +40,13 @@ def test_bench_quick_writes_results(tmp_path):
     ):
         assert key in res, key
     assert {"cpu_model", "cores", "python", "numpy", "date"} <= set(res["machine"])
-    assert {"direct", "mode_single", "mode_processes", "mode_composed"} <= set(res["reference"])
+    assert {
+        "direct",
+        "mode_single",
+        "mode_single_writer_in_process",
+        "mode_processes",
+        "mode_composed",
+    } <= set(res["reference"])
     assert res["sweep"]["single"]["statuses"] == ["completed"], res["sweep"]
     ho = res["handover"]
     assert ho["alone_compute_us"] > 0 and ho["blocking"]["step_us"] > 0, ho

@@ -108,13 +108,14 @@ def test_sim_clock_killed_nodes_exit_nonzero_and_the_mcap_reads_back(tmp_path):
     # every node noticed by itself and failed (exit code 1), before the launcher's 5 s grace period
     assert all(c == 1 for n, c in codes.items() if n != "sim_clock"), codes
     assert t_nodes < 5.0
-    k = H.assert_step_prefix(out / "run.mcap", complete=False)
+    # the bag's writer process outlives the clock: it writes what it was sent and closes the file
+    # (summary, statistics), so the bag is complete and holds a prefix of whole steps
+    k = H.assert_step_prefix(out / "run.mcap", complete=True)
     assert k >= seen, f"{k} steps read back, {seen} were recorded 1.5 s before the kill"
     FAULTS.append("SIGKILL sim_clock")
     print(
-        f"\nSIGKILL sim_clock: nodes exited {t_nodes:.2f} s later with {codes}; the unclosed "
-        "MCAP reads back "
-        f"{k} steps (>= {seen} recorded 1.5 s before the kill)"
+        f"\nSIGKILL sim_clock: nodes exited {t_nodes:.2f} s later with {codes}; the MCAP, closed "
+        f"by its writer process, reads back {k} steps (>= {seen} recorded 1.5 s before the kill)"
     )
 
 
@@ -321,6 +322,32 @@ def test_a_sweep_survives_a_failing_run(tmp_path):
         assert fail["status"] == "failed"
     FAULTS.extend(["sweep: SIGKILL of one run", "sweep: bad input of one run"])
     print(f"\nsweep: {[(r['name'], r['status'], (r.get('error') or '')[:80]) for r in res.rows]}")
+
+
+def test_the_bag_writer_killed_fails_the_run_by_name(tmp_path):
+    """SIGKILL of the child process that writes the bag (``--mode single``): the run fails with
+    the recorder named as the cause (exit 1, no traceback), and the bag reads back what it wrote.
+    """
+    cfg = H.write_scenario(tmp_path / "long.yaml", **H.LONG)
+    out = tmp_path / "run"
+    p = H.start(H.maglev_cmd(cfg, out, "single"))
+    try:
+        H.wait_progress(p, out / "run.mcap")
+        writers = [c for c, cmd in H.children(p.pid).items() if "maglev" in cmd]
+        assert len(writers) == 1, H.children(p.pid)
+        os.kill(writers[0], signal.SIGKILL)
+        _, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 1, err[-3000:]
+    assert "Traceback" not in err, err[-3000:]
+    summ = json.loads((out / "summary.json").read_text())
+    assert summ["status"] == "failed", summ
+    assert summ["error"].startswith("recording failed: MCAP writer process for"), summ["error"]
+    assert "killed by SIGKILL" in summ["error"]
+    assert H.recorded_steps(out / "run.mcap") >= 30
+    FAULTS.append("SIGKILL of the bag's writer process")
 
 
 def test_report_faults():

@@ -23,7 +23,7 @@ from maglev_cosim.scenario import Scenario
 from maglev_nodes.controller_node import ControllerNode
 from maglev_nodes.guideway_node import GuidewayNode
 from maglev_nodes.record_plan import RECORD_ALL, RecordPlan
-from maglev_nodes.sim_clock_node import SimClockNode
+from maglev_nodes.sim_clock_node import SimClockNode, open_writer
 from maglev_nodes.vehicle_node import VehicleNode
 from maglev_runtime.bus.inproc import InprocBus
 from maglev_runtime.bus.router import is_listening, parse_tcp_endpoint
@@ -86,24 +86,28 @@ def run_single_nodes(
     interrupted: Callable[[], str | None] | None = None,
     record: RecordPlan = RECORD_ALL,
     realtime: bool = False,
+    record_process: bool = True,
 ) -> LaunchResult:
     """All nodes, the clock and the recorder on one in-process bus, driven by one executor;
-    ``record``: what the bag holds (default everything); ``realtime``: paced to wall time.
+    ``record``: what the bag holds (default everything); ``realtime``: paced to wall time;
+    ``record_process``: the bag is written by a child process (else by this one's thread).
     """
     sc = bringup.resolved(sc)
     models = bringup.build_models(sc)
     shape = models.shape
     bus = InprocBus()
+    mcap = out / "run.mcap"
     clock = SimClockNode(
         bus,
         sc,
         shape,
-        out / "run.mcap",
+        mcap,
         overwrite,
         stall_timeout_s=stall_timeout_s,
         drain_s=0.5,
         plan=record,
         realtime=realtime,
+        writer=open_writer(sc, mcap, shape, overwrite, record, process=record_process),
     )
     try:
         nodes = [GuidewayNode(bus, models), VehicleNode(bus, models)]
@@ -128,7 +132,7 @@ def run_single_nodes(
         shape.n_steps,
         shape.h_s,
         res.wall_time_s,
-        out / "run.mcap",
+        mcap,
         res.unstable_cause,
         None,
         counters,

@@ -38,6 +38,10 @@ from maglev_runtime.clock import COMPLETED, INTERRUPTED, SimClock
 from maglev_runtime.executor import Executor
 from maglev_runtime.recording.lockstep_recorder import LockstepRecorder
 from maglev_runtime.recording.mcap_writer import McapRunWriter
+from maglev_runtime.recording.writer_process import McapWriterProcess, open_run_writer
+
+#: what records a run: in this process or in a child process
+RunWriter = McapRunWriter | McapWriterProcess
 
 NODE_NAME = "sim_clock"
 
@@ -55,26 +59,35 @@ def recorded_topics(n_groups: int, magnet_model: str = "coarse") -> list[tuple[s
     ]
 
 
-def open_recorder(
-    bus: Bus,
+def open_writer(
     sc: Scenario,
     path: Path,
     shape: RunShape,
     overwrite: bool = False,
     plan: RecordPlan = RECORD_ALL,
-) -> LockstepRecorder:
-    """A :class:`LockstepRecorder` writing ``path`` (the scenario as metadata) what ``plan``
-    says (default: every topic at every step).
+    process: bool = True,
+) -> RunWriter:
+    """The run's MCAP writer for ``path`` (the scenario and the recording plan as metadata); in
+    a child process if ``process`` (:func:`open_run_writer`: open it before the bus starts its
+    threads).
     """
-    meta = sc.record()
-    # zstd chunks: ~5x smaller files at no measured cost; rosbag2's MCAP reader decompresses them
-    writer = McapRunWriter(
+    # zstd chunks: ~5x smaller files; rosbag2's MCAP reader decompresses them
+    return open_run_writer(
         path,
-        metadata=meta,
+        process,
+        metadata=sc.record(),
         overwrite=overwrite,
         compression="zstd",
         recording=plan.metadata(shape),
     )
+
+
+def open_recorder(
+    bus: Bus, writer: RunWriter, shape: RunShape, plan: RecordPlan = RECORD_ALL
+) -> LockstepRecorder:
+    """A :class:`LockstepRecorder` writing with ``writer`` what ``plan`` says (default: every
+    topic at every step); closes ``writer`` if it cannot be made.
+    """
     try:
         return LockstepRecorder(
             bus,
@@ -99,6 +112,8 @@ class SimClockNode:
     sc, shape : the run's scenario and shape (step, steps, groups)
     record : MCAP file to record to (None: no recording)
     overwrite : replace an existing ``record`` file
+    writer : the writer of ``record`` if already opened (:func:`open_writer`; the node closes
+        it), else the node opens one
     window, stall_timeout_s, discovery_timeout_s, drain_s : see :class:`SimClock`
     plan : what the recorder records (default: every topic at every step)
     realtime : pace the run to wall time and report deadline misses (see :class:`SimClock`)
@@ -117,14 +132,13 @@ class SimClockNode:
         drain_s: float = 3.0,
         plan: RecordPlan = RECORD_ALL,
         realtime: bool = False,
+        writer: RunWriter | None = None,
     ) -> None:
         #: how long the executor may wait idle: a real-time clock wakes every quarter step
         self.idle_wait_s = min(0.05, shape.h_s / 4) if realtime else 0.05
-        self.recorder = (
-            open_recorder(bus, sc, Path(record), shape, overwrite, plan)
-            if record is not None
-            else None
-        )
+        if writer is None and record is not None:
+            writer = open_writer(sc, Path(record), shape, overwrite, plan)
+        self.recorder = open_recorder(bus, writer, shape, plan) if writer is not None else None
         try:
             self.clock = SimClock(
                 bus,
@@ -163,12 +177,25 @@ class SimClockNode:
             self.clock.abort(INTERRUPTED, f"interrupted at step {self.clock.completed + 1}")
         res = self.clock.result
         out = res.as_dict()
-        if self.recorder is not None:
-            out["recording_problems"] = self.recorder.finish(
-                res.completed_steps - 1, res.as_dict()
-            )
-            out["recorded_messages"] = self.recorder.count
-        self.close()
+        if self.recorder is None:
+            return out
+        clock = self.clock
+        if clock.recording_error is None:
+            try:
+                out["recording_problems"] = self.recorder.finish(
+                    res.completed_steps - 1, res.as_dict()
+                )
+            except (OSError, RuntimeError) as exc:
+                clock.recording_error = str(exc)
+        if clock.recording_error is not None:  # the bag keeps what its writer wrote
+            out["recording_problems"] = [f"recording failed: {clock.recording_error}"]
+        out["recorded_messages"] = self.recorder.count
+        try:
+            self.close()
+        except (OSError, RuntimeError) as exc:
+            if clock.recording_error is None:
+                out.setdefault("recording_problems", []).append(f"closing the bag failed: {exc}")
+                print(f"sim_clock: error: closing the bag failed: {exc}", file=sys.stderr)
         return out
 
     def close(self) -> None:
@@ -267,7 +294,12 @@ def _connect(args: argparse.Namespace, endpoint: str) -> tuple[RouterHandle | No
 
 
 def _open_node(
-    bus: Bus, sc: Scenario, shape: RunShape, args: argparse.Namespace, plan: RecordPlan
+    bus: Bus,
+    sc: Scenario,
+    shape: RunShape,
+    args: argparse.Namespace,
+    plan: RecordPlan,
+    writer: RunWriter | None,
 ) -> SimClockNode:
     return SimClockNode(
         bus,
@@ -280,6 +312,7 @@ def _open_node(
         args.discovery_timeout_s,
         plan=plan,
         realtime=args.realtime,
+        writer=writer,
     )
 
 
@@ -326,10 +359,23 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     # a signal only sets a flag: the clock stops the run and the recorder is closed in order
     signals = _flag_signals()
+    # the writer's process is forked before the middleware starts its threads
+    try:
+        writer = (
+            open_writer(sc, Path(args.record), shape, args.overwrite, plan)
+            if args.record
+            else None
+        )
+    except FileExistsError as exc:
+        print(f"sim_clock: error: {exc}", file=sys.stderr)
+        return 2
     endpoint = args.zenoh_router or DEFAULT_ROUTER
     try:
         router, bus = _connect(args, endpoint)
     except (ConnectionError, ValueError) as exc:
+        if writer is not None:  # nothing was recorded: no bag is left behind
+            writer.close()
+            Path(args.record).unlink(missing_ok=True)
         print(
             f"sim_clock: error: cannot reach or embed the Zenoh router at {endpoint}: {exc}",
             file=sys.stderr,
@@ -343,11 +389,7 @@ def main(argv: list[str] | None = None) -> int:
         flush=True,
     )
     try:
-        try:
-            node = _open_node(bus, sc, shape, args, plan)
-        except FileExistsError as exc:
-            print(f"sim_clock: error: {exc}", file=sys.stderr)
-            return 2
+        node = _open_node(bus, sc, shape, args, plan, writer)
         try:
             hosted = build_nodes(args.compose, bus, models) if args.compose else []
         except ValueError as exc:

@@ -164,6 +164,8 @@ class SimClock:
         self.stall_timeout_s = float(stall_timeout_s)
         self.discovery_timeout_s = float(discovery_timeout_s)
         self.recorder = recorder
+        #: why the recorder stopped writing (the run failed), else None
+        self.recording_error: str | None = None
         self.drain_s = float(drain_s)
         self.deadlines = Deadlines(self.h_ns / 1e9, self.expected) if realtime else None
         self.node = bus.create_node(name)
@@ -360,13 +362,12 @@ class SimClock:
         done = min(min(self.last_done.values()), self._target)
         if done <= self.completed:
             if self.recorder is not None and self.recorder.flushed < self.completed:
-                self.recorder.flush(self.completed)
+                self._record()
             return False
         for k in range(self.completed + 1, done + 1):
             self._clock.publish_cdr(msgs.clock_cdr(k * self.h_ns))
         self.completed = done
-        if self.recorder is not None:
-            self.recorder.flush(self.completed)
+        self._record()
         self._last_progress = time.monotonic()
         if self.deadlines is not None:
             return True  # grants follow wall time (_pace)
@@ -457,12 +458,28 @@ class SimClock:
         self.state = DRAINING
         self._drain_deadline = time.monotonic() + self.drain_s
 
+    def _record(self) -> None:
+        """Hand the recorder the completed steps; a recorder that cannot write (its file, its
+        writer process) fails the run, and is not fed again.
+        """
+        if self.recorder is None or self.recording_error is not None:
+            return
+        try:
+            self.recorder.flush(self.completed)
+        except (OSError, RuntimeError) as exc:
+            self.recording_error = str(exc)
+            raise RunFailed(f"recording failed: {exc}", "recorder") from exc
+
     def _drain_step(self) -> bool:
         """Collect in-flight messages of completed steps and the nodes' final diagnostics."""
-        if self.recorder is None:
+        if self.recorder is None or self.recording_error is not None:
             self.state = DONE
             return True
-        self.recorder.flush(self.completed)
+        try:
+            self._record()
+        except RunFailed:  # the run has ended already: it keeps its status, the bag what it has
+            self.state = DONE
+            return True
         alive = [n for n in self.expected if n not in self.vanished and n not in self.missing]
         if (
             self.recorder.flushed >= self.completed

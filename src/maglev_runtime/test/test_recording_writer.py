@@ -45,13 +45,13 @@ def _diag(t_ns):
     return DA(header=Header(stamp=stamp(t_ns), frame_id=""), status=[])
 
 
-def write_run(path, steps, chunk_size=1 << 16, **kw):
+def write_run(path, steps, chunk_size=1 << 16, writer=McapRunWriter, **kw):
     """A synthetic run: per step /clock, a 48-name JointState and a DiagnosticArray every 10th
-    step.
+    step, written by ``writer`` (a class with McapRunWriter's parameters).
     """
     rng = np.random.default_rng(1)
     gaps = 0.010 + 1e-4 * rng.standard_normal((steps, len(NAMES)))
-    with McapRunWriter(path, dict(SCENARIO, steps=steps), chunk_size=chunk_size, **kw) as w:
+    with writer(path, dict(SCENARIO, steps=steps), chunk_size=chunk_size, **kw) as w:
         for k in range(steps):
             t = k * H_NS
             w.write("/clock", CLOCK, serialize(clock(t), CLOCK), t)

@@ -116,8 +116,9 @@ class LockstepRecorder(Recorder):
             (topic, self._types[topic], box[topic]) for topic in self.step_topics if topic in box
         ]
         items += self._other.pop(k, [])
+        # /clock in the same batch: a step reaches the file whole (one frame to a writer process)
+        items.append((TOPIC_CLOCK, msgs.CLOCK, msgs.clock_cdr(t)))
         self.record_many(items)
-        self.record(TOPIC_CLOCK, msgs.CLOCK, msgs.clock_cdr(t), t)
         self.flushed = k
 
     def flush(self, completed: int) -> int:

@@ -181,6 +181,31 @@ class WriterStats:
     per_topic: dict[str, int] = field(default_factory=dict)
 
 
+def check_options(chunk_size: int, compression: str, max_chunk_age_s: float | None) -> None:
+    """Raise ``ValueError`` naming the first writer option out of its range."""
+    if chunk_size < 1024:
+        raise ValueError(f"chunk_size must be >= 1024 bytes, got {chunk_size}")
+    if compression not in _COMPRESSION:
+        raise ValueError(f"compression must be one of {sorted(_COMPRESSION)}, got {compression!r}")
+    if max_chunk_age_s is not None and not max_chunk_age_s > 0:
+        raise ValueError(f"max_chunk_age_s must be > 0 or None, got {max_chunk_age_s}")
+
+
+def claim_output(path: Path, overwrite: bool, metadata_yaml: bool) -> io.BufferedWriter:
+    """Create ``path`` (and its directory) for writing; ``FileExistsError`` if it, or the
+    ``metadata.yaml`` beside it when one will be written, exists and ``overwrite`` is false.
+    """
+    if not overwrite:
+        for p in (path, path.parent / "metadata.yaml" if metadata_yaml else None):
+            if p is not None and p.exists():
+                raise FileExistsError(
+                    f"refusing to overwrite existing {p} (pass overwrite=True to replace it)"
+                )
+    path.parent.mkdir(parents=True, exist_ok=True)
+    # 'xb' makes the no-overwrite check race free
+    return open(path, "wb" if overwrite else "xb")
+
+
 class McapRunWriter:
     """Write one run to a rosbag2-compatible MCAP file.
 
@@ -218,25 +243,10 @@ class McapRunWriter:
         metadata_yaml: bool = False,
         recording: dict[str, Any] | None = None,
     ) -> None:
-        if chunk_size < 1024:
-            raise ValueError(f"chunk_size must be >= 1024 bytes, got {chunk_size}")
-        if compression not in _COMPRESSION:
-            raise ValueError(
-                f"compression must be one of {sorted(_COMPRESSION)}, got {compression!r}"
-            )
-        if max_chunk_age_s is not None and not max_chunk_age_s > 0:
-            raise ValueError(f"max_chunk_age_s must be > 0 or None, got {max_chunk_age_s}")
+        check_options(chunk_size, compression, max_chunk_age_s)
         self.path = Path(path)
         self._metadata_yaml_path = self.path.parent / "metadata.yaml" if metadata_yaml else None
-        if not overwrite:
-            for p in (self.path, self._metadata_yaml_path):
-                if p is not None and p.exists():
-                    raise FileExistsError(
-                        f"refusing to overwrite existing {p} (pass overwrite=True to replace it)"
-                    )
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        # 'xb' makes the no-overwrite check race free
-        self._file = open(self.path, "wb" if overwrite else "xb")
+        self._file = claim_output(self.path, overwrite, metadata_yaml)
         self._stream = _FlushingStream(self._file)
         self._writer = Writer(
             self._stream,
