@@ -261,6 +261,10 @@ def handover_case(spec: dict) -> dict:
 
 
 # ----------------------------------------------------------------------------- sweeps
+#: the recorded sweep without a bus: ``maglev sweep --mode direct --record``
+SWEEP_DIRECT_RECORD = ("direct", True)
+
+
 def sweep_rate(quick: bool) -> dict:
     """``maglev sweep``'s throughput, start-up included: 200/400/600 km/h × E/E0 1.0/1.5, 2 s
     each (``--quick``: two 0.1 s runs), ``--jobs 2``, recorded (``--mode single``) and direct.
@@ -271,14 +275,19 @@ def sweep_rate(quick: bool) -> dict:
         ([200.0], [1.0, 1.5], 0.1) if quick else ([200.0, 400.0, 600.0], [1.0, 1.5], 2.0)
     )
     out = {"runs": len(speeds) * len(e_factors), "duration_s": dur, "jobs": 2}
-    for mode in ("single",) if quick else ("single", "direct"):
+    cases = (
+        (("single", False),)
+        if quick
+        else (("single", False), SWEEP_DIRECT_RECORD, ("direct", False))
+    )
+    for mode, record in cases:
         specs = plan(speeds=speeds, E_factors=e_factors, duration_s=dur)
         with tempfile.TemporaryDirectory() as td:
             t0 = time.perf_counter()
-            res = run_sweep(specs, Path(td), jobs=2, mode=mode, progress=None)
+            res = run_sweep(specs, Path(td), jobs=2, mode=mode, progress=None, record=record)
             wall = time.perf_counter() - t0
         sim = sum(r.get("simulated_s") or 0.0 for r in res.rows)
-        out[mode] = {
+        out[mode + (" --record" if record else "")] = {
             "wall_s": wall,
             "sim_s": sim,
             "sim_s_per_wall_s": sim / wall,
@@ -1180,7 +1189,11 @@ def _md_sweep(sw: dict) -> list[str]:
         "| mode | wall s | simulated s | sim s per wall s | target | runs |",
         "|---|---|---|---|---|---|",
     ]
-    for mode, target in (("single", "≥ 10 (recorded)"), ("direct", "–")):
+    for mode, target in (
+        ("single", "≥ 10 (recorded)"),
+        ("direct --record", "≥ 10 (recorded, no bus)"),
+        ("direct", "–"),
+    ):
         if mode not in sw:  # --quick: the recorded sweep only
             continue
         m = sw[mode]
@@ -1254,14 +1267,24 @@ def _limits(r: dict) -> list[str]:
     if comp.get("rtf") is not None:
         L.append(_limit_composed(comp, single, r.get("handover") or {}))
     sw = (r.get("sweep") or {}).get("single")
+    swd = (r.get("sweep") or {}).get("direct --record")
     if sw and single.get("rtf") is not None:
+        best = max(sw["sim_s_per_wall_s"], (swd or {}).get("sim_s_per_wall_s", 0.0))
         L.append(
             "- **Recorded sweep ≥ 10 sim s per wall s: "
-            f"{'met' if sw['sim_s_per_wall_s'] >= 10 else 'not met'}** "
-            f"({sw['sim_s_per_wall_s']:.2f}). Start-up is paid once per job (warm workers); "
-            f"each job then simulates at `--mode single`'s RTF ({single['rtf']:.2f} here), so two "
-            f"jobs cannot exceed ≈ {2 * single['rtf']:.1f}: the target needs the single-mode step "
-            "itself ~5× faster (above)."
+            f"{'met' if best >= 10 else 'not met'}** "
+            f"({sw['sim_s_per_wall_s']:.2f} with `--mode single`"
+            + (
+                f", {swd['sim_s_per_wall_s']:.2f} with `--mode direct --record`, the same bags "
+                "without the bus"
+                if swd
+                else ""
+            )
+            + "). Start-up is paid once per job (warm workers); "
+            f"each job then simulates at its mode's RTF (`--mode single` {single['rtf']:.2f} "
+            "here), so two jobs cannot exceed twice that; even without the bus each recorded "
+            "step pays the physics (direct scheduler, above) plus encoding its ~40 kB of "
+            "messages and writing them: the target needs the physics several times faster."
         )
     ls = r.get("lockstep", {})
     if "processes_overhead_x_floor" in ls:

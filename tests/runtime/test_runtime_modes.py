@@ -1,7 +1,8 @@
 """`maglev run` in its three modes on the same short scenarios: the bus modes record
 bit-identical messages and summaries, and both equal the direct scheduler's numbers (with the
-default computation delay of one step, and with two and noisy sensors); the MCAP is a
-rosbag2-compatible file with one message per step on every data topic.
+default computation delay of one step, and with two and noisy sensors); `--mode direct --record`
+records the same messages without a bus; the MCAP is a rosbag2-compatible file with one message
+per step on every data topic.
 """
 
 from __future__ import annotations
@@ -36,6 +37,8 @@ def _runs(tmp_path_factory, fields, router_port_name, layout="per-node"):
         extra = (
             ("--zenoh-router", f"tcp/127.0.0.1:{free_port()}", "--layout", layout)
             if mode == "processes"
+            else ("--record",)
+            if mode == "direct"
             else ()
         )
         p = run_maglev(cfg, base / mode, mode, *extra)
@@ -95,7 +98,28 @@ def _assert_bus_runs_identical(runs):
     sa, sb = _summary(runs["processes"][1]), _summary(runs["single"][1])
     assert sa["mode"] == "processes" and sb["mode"] == "single"
     assert comparable(sa) == comparable(sb)
+    _assert_direct_bag_identical(runs["direct"][1] / "run.mcap", rb)
     return ra, sa
+
+
+def _assert_direct_bag_identical(path, bus_run):
+    """``--mode direct --record``: every per-step message as the bus run's, byte for byte (no
+    bus, so no nodes' /diagnostics); the stop record says how the run ended.
+    """
+    rd = read_run(path)
+    assert rd.complete
+    assert sorted(rd.topics) == sorted(bus_run.topics)
+    assert len(rd["/diagnostics"]) == 0 < len(bus_run["/diagnostics"])
+    for topic in sorted(rd.topics):
+        if topic in TIMING_TOPICS:
+            continue
+        np.testing.assert_array_equal(rd[topic].times, bus_run[topic].times, err_msg=topic)
+        assert rd[topic].raw == bus_run[topic].raw, f"{topic}: direct --record differs"
+    a, b = (
+        json.loads(rd[CONTROL].messages[-1].data),
+        json.loads(bus_run[CONTROL].messages[-1].data),
+    )
+    assert (a["status"], a["completed_steps"]) == (b["status"], b["completed_steps"])
 
 
 def _assert_gaps_equal_direct(run, runs, k):

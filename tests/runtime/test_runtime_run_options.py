@@ -112,3 +112,61 @@ def test_figures_refuse_series_recorded_at_different_steps(tmp_path):
     with pytest.raises(ValueError, match="recorded at different steps"):
         deflection_trace(res.mcap, beam=0)
     deflection_trace(run_single_nodes(SC, tmp_path / "full").mcap, beam=0)  # every step: fine
+
+
+def test_direct_record_follows_the_plan_as_single_mode(tmp_path):
+    """``--mode direct --record`` with a recording plan: the same messages as ``--mode single``
+    with it (byte for byte), the bag says what it holds.
+    """
+    from maglev_app.recorded_direct import run_direct_recorded
+    from maglev_cosim.bringup import build_models
+
+    plan = RecordPlan((T.T_CURRENT,), every=4)
+    bus = read_run(run_single_nodes(SC, tmp_path / "single", record=plan).mcap)
+    res = run_direct_recorded(build_models(SC), tmp_path / "direct.mcap", plan)
+    run = read_run(tmp_path / "direct.mcap")
+    assert res.steps_done == round(SC.duration_s / 0.001) and run.complete
+    assert run.recording == bus.recording and run.recording["every"] == 4
+    for t in [*SUMMARY_TOPICS, T.T_CURRENT, "/clock"]:
+        assert run[t].raw == bus[t].raw and len(run[t]) > 0, t
+    assert T.T_FORCE not in run.topics
+
+
+def test_direct_record_interrupted_keeps_the_steps_done(tmp_path):
+    """A recorded direct run stopped by a signal ends after the step it was in: the bag is closed
+    with those steps and an interrupted stop record.
+    """
+    import pytest
+
+    from maglev_app.recorded_direct import Interrupted, run_direct_recorded
+    from maglev_cosim.bringup import build_models
+
+    asked = []
+
+    def interrupted():
+        asked.append(1)
+        return "SIGTERM" if len(asked) == 10 else None
+
+    with pytest.raises(Interrupted, match="SIGTERM"):
+        run_direct_recorded(build_models(SC), tmp_path / "run.mcap", interrupted=interrupted)
+    run = read_run(tmp_path / "run.mcap")
+    assert run.complete and len(run[T.T_GAP_GMU]) == len(run["/clock"]) == 10
+    stop = json.loads(run["/maglev/run_control"].messages[-1].data)
+    assert stop["status"] == "interrupted" and stop["completed_steps"] == 10
+    assert stop["error"] == "interrupted by SIGTERM at step 10"
+    summ = summary_from_mcap(tmp_path / "run.mcap")
+    assert summ["status"] == "interrupted" and summ["sim_steps"] == 10
+
+
+def test_record_options_are_checked_by_mode(tmp_path):
+    cfg = write_scenario(tmp_path / "s.yaml", **STABLE)
+    p = run_maglev(cfg, tmp_path / "a", "single", "--record")
+    assert p.returncode == 2 and "--record: direct mode only" in p.stderr, p.stderr
+    p = run_maglev(cfg, tmp_path / "b", "direct", "--record-every", "3")
+    assert p.returncode == 2 and "direct mode records with --record" in p.stderr, p.stderr
+    p = run_maglev(cfg, tmp_path / "c", "direct", "--record", "--record-every", "3")
+    assert p.returncode == 0, p.stderr[-2000:]
+    summ = json.loads((tmp_path / "c" / "summary.json").read_text())
+    assert summ["recording"]["every"] == 3 and summ["recorded_steps"] == summ["sim_steps"]
+    assert (tmp_path / "c" / "timeseries.npz").exists()
+    assert read_run(tmp_path / "c" / "run.mcap").recording["every"] == 3

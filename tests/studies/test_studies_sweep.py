@@ -197,3 +197,20 @@ def test_a_worker_terminated_while_warming_exits_130_not_killed():
         proc.kill()
     assert proc.returncode == 130, err.decode()[-2000:]
     assert b"Traceback" not in err, err.decode()[-2000:]
+
+
+def test_a_direct_sweep_records_bags_with_record(tmp_path):
+    """``--mode direct --record``: every run has its bag (resume needs it), and the figures can
+    be drawn from them; ``record`` with a bus mode is refused.
+    """
+    specs = S.plan(speeds=[200.0], E_factors=[1.0, 1.5], duration_s=0.05)
+    res = S.run_sweep(specs, tmp_path / "sw", jobs=2, mode="direct", progress=None, record=True)
+    assert [r["status"] for r in res.rows] == ["completed", "completed"]
+    for s in specs:
+        assert (tmp_path / "sw" / s.name / "run.mcap").stat().st_size > 10_000
+        assert (tmp_path / "sw" / s.name / "timeseries.npz").exists()
+        assert S.finished_summary(tmp_path / "sw" / s.name, "direct", record=True) is not None
+    (tmp_path / "sw" / specs[0].name / "run.mcap").unlink()  # a recorded run without its bag
+    assert S.finished_summary(tmp_path / "sw" / specs[0].name, "direct", record=True) is None
+    with pytest.raises(ValueError, match="record: direct mode only"):
+        S.run_sweep(specs, tmp_path / "x", mode="single", progress=None, record=True)

@@ -9,13 +9,13 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 
 from maglev_cosim.bringup import RunModels
 from maglev_cosim.metrics import HalfMagnetLayout, summarize
-from maglev_cosim.plan import GATHERED, STEP_PLAN
+from maglev_cosim.plan import GATHERED, STEP_PLAN, PhaseSpec
 from maglev_cosim.roles import Roles, Signals, build_roles, phase_method
 from maglev_cosim.scenario import Scenario
 from maglev_interfaces.lockstep import PhysicalFailure
@@ -31,6 +31,10 @@ SERIES_KEYS = (
     "carbody_acc_m_s2",
     "x_front_m",
 )
+
+
+#: a phase method in, the function to run instead out: ``wrap(spec, instance, role, method)``
+PhaseWrap = Callable[[PhaseSpec, int, Any, Callable[[int, Signals], Signals]], Callable]
 
 
 @dataclass
@@ -65,14 +69,20 @@ class PlanRunner:
 
     ``timed``: accumulate the wall time of every phase of every role instance in
     :attr:`phase_s` (``{"vehicle.output": s, "controller.control[1]": s, ...}``); for profiling.
+    ``wrap(spec, i, role, fn)``: a function that runs instead of the phase method ``fn`` of
+    instance ``i`` of the role (same signature, e.g. one that also encodes what the phase
+    produced); None: the methods themselves.
     """
 
-    def __init__(self, roles: Roles, timed: bool = False) -> None:
+    def __init__(self, roles: Roles, timed: bool = False, wrap: PhaseWrap | None = None) -> None:
         self.roles = roles
         self.phase_s: dict[str, float] = {}
         bound = []
         for spec in STEP_PLAN:
-            fns = [phase_method(r, spec) for r in roles.of(spec.role)]
+            objs = roles.of(spec.role)
+            fns = [phase_method(r, spec) for r in objs]
+            if wrap is not None:
+                fns = [wrap(spec, i, r, f) for i, (r, f) in enumerate(zip(objs, fns))]
             if timed:
                 names = (
                     [spec.key] if len(fns) == 1 else [f"{spec.key}[{i}]" for i in range(len(fns))]
@@ -118,13 +128,15 @@ def run_single(
     models: RunModels | None = None,
     keep_series: bool = True,
     timed: bool = False,
+    wrap: PhaseWrap | None = None,
 ) -> RunResult:
     """Run the scenario with direct calls (no bus).  ``on_step(StepRecord)`` sees every completed
-    step; ``timed`` times every phase (:attr:`RunResult.phase_s`).
+    step; ``timed`` times every phase (:attr:`RunResult.phase_s`); ``wrap``: see
+    :class:`PlanRunner`.
     """
     roles = build_roles(sc, models)
     m, veh, gw = roles.models, roles.vehicle, roles.guideway
-    runner = PlanRunner(roles, timed)
+    runner = PlanRunner(roles, timed, wrap)
     series = {key: [] for key in SERIES_KEYS}
     midspan_max, cause, done = 0.0, None, m.n_steps
     t0 = time.perf_counter()

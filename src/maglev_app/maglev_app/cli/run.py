@@ -3,7 +3,8 @@
 Modes: ``processes`` (default: sim_clock, guideway_node, vehicle_node and one
 controller_node per group as OS processes over Zenoh), ``single`` (the same nodes on the
 in-process bus), ``direct`` (the scheduler calls the subsystems, no bus: fastest, for
-studies).  The bus modes record ``DIR/run.mcap`` and compute ``DIR/summary.json`` from it.
+studies; with ``--record`` it records the bus modes' per-step messages too).  The bus modes record
+``DIR/run.mcap`` and compute ``DIR/summary.json`` from it.
 
 Exit codes: 0 the run completed and was stable; 1 unstable (a gap left its safe window or
 the state diverged) or the run failed (a node died, stalled, broke the topic contract);
@@ -22,6 +23,7 @@ import numpy as np
 
 from maglev_app import launch
 from maglev_app.layout import parse_layout
+from maglev_app.recorded_direct import Interrupted, run_direct_recorded
 from maglev_app.results import summary_from_mcap
 from maglev_cosim import bringup
 from maglev_cosim.scenario import Scenario
@@ -179,17 +181,23 @@ def _add_step_options(p: argparse.ArgumentParser) -> None:
 def _add_output_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument(
+        "--record",
+        action="store_true",
+        help="direct mode: also record DIR/run.mcap, with the per-step messages the bus modes "
+        "record (byte for byte), encoded straight from the phases (the bus modes always record)",
+    )
+    p.add_argument(
         "--record-topics",
         metavar="PATTERNS",
-        help="bus modes: record only these per-step topics (comma separated names or shell "
+        help="recorded runs: record only these per-step topics (comma separated names or shell "
         "patterns, e.g. '/vehicle/*') besides those summary.json needs (default: all)",
     )
     p.add_argument(
         "--record-every",
         type=int,
         metavar="N",
-        help="bus modes: record the per-step topics at every N-th step only; those summary.json "
-        "needs at every step (default 1; the bag's metadata says so)",
+        help="recorded runs: record the per-step topics at every N-th step only; those "
+        "summary.json needs at every step (default 1; the bag's metadata says so)",
     )
     p.add_argument(
         "--overwrite", action="store_true", help="allow writing into an existing run directory"
@@ -213,8 +221,12 @@ def validate_options(args: argparse.Namespace, shape: bringup.RunShape) -> Recor
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         raise ValueError(f"option --domain-id = {args.domain_id} is out of range [0, 232]")
     plan = record_plan(args.record_topics, args.record_every, shape)
-    if (args.record_topics is not None or args.record_every is not None) and args.mode == "direct":
-        raise ValueError("--record-topics/--record-every: direct mode records no bag")
+    direct = args.mode == "direct"
+    if args.record and not direct:
+        raise ValueError("--record: direct mode only (the bus modes always record)")
+    if (args.record_topics is not None or args.record_every is not None) and direct:
+        if not args.record:
+            raise ValueError("--record-topics/--record-every: direct mode records with --record")
     if args.realtime and args.mode == "direct":
         raise ValueError("--realtime: the bus modes only (direct mode has no sim clock)")
     bad = sorted(set(args.external or ()) - set(shape.node_names))
@@ -263,11 +275,32 @@ def run_direct(sc: Scenario, out: Path, models: bringup.RunModels | None = None)
     validate the scenario, and building them again cost ~0.13 s per run).
     """
     res = run_single(sc, models=models)
-    summ = make_summary(res)
+    _save_series(res, out)
+    return make_summary(res)
+
+
+def _save_series(res, out: Path) -> None:
+    """``out/timeseries.npz``: the direct run's per-step series."""
     np.savez_compressed(
         out / "timeseries.npz",
         **{k: v for k, v in res.series.items() if isinstance(v, np.ndarray)},
     )
+
+
+def run_direct_bag(models: bringup.RunModels, out: Path, plan: RecordPlan, interrupted) -> dict:
+    """``--mode direct --record``: the direct run's summary and series (as without
+    ``--record``) and ``out/run.mcap``; an interrupted run's summary is the bag's.
+    """
+    mcap = out / "run.mcap"
+    try:
+        res = run_direct_recorded(models, mcap, plan, overwrite=True, interrupted=interrupted)
+    except Interrupted:
+        return summary_from_mcap(mcap, models.mech)
+    _save_series(res, out)
+    summ = make_summary(res)
+    summ["recorded_steps"] = int(res.steps_done)
+    if plan.limited:
+        summ["recording"] = plan.metadata(models.shape)
     return summ
 
 
@@ -365,7 +398,9 @@ def main(args: argparse.Namespace) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM):
         old[sig] = signal.signal(sig, lambda s, f: seen.append(signal.Signals(s).name))
     try:
-        if mode == "direct":
+        if mode == "direct" and args.record:
+            summ = run_direct_bag(models, out, plan, lambda: seen[0] if seen else None)
+        elif mode == "direct":
             signal.signal(signal.SIGINT, old[signal.SIGINT])
             summ = run_direct(sc, out, models)
         else:

@@ -62,7 +62,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         default="single",
         help="single (default): nodes on the in-process bus, recorded to MCAP (the figures need "
         "it); "
-        "direct: no bus, no MCAP (table only); processes: one OS process per node",
+        "direct: no bus, no MCAP (table only; with --record the bags too); processes: one OS "
+        "process per node",
+    )
+    p.add_argument(
+        "--record",
+        action="store_true",
+        help="with --mode direct: record every run's MCAP as well (the same per-step messages "
+        "as --mode single, byte for byte, without the bus), so the figures are drawn",
     )
     p.add_argument(
         "--fig8-speeds",
@@ -126,6 +133,8 @@ def _stability_map(out: Path, rows: list[dict], label: str) -> str:
 def main(args: argparse.Namespace) -> int:
     if args.jobs is not None and args.jobs < 1:
         raise ValueError(f"--jobs {args.jobs} is out of range [1, inf)")
+    if args.record and args.mode != "direct":
+        raise ValueError(f"--record: with --mode direct only (--mode {args.mode} records anyway)")
     specs = S.plan(
         speeds=args.speeds,
         E_factors=args.E_factors,
@@ -137,11 +146,12 @@ def main(args: argparse.Namespace) -> int:
     say = (lambda m: None) if args.quiet else (lambda m: print(m, flush=True))
     say(f"sweep: {len(specs)} runs into {out} (mode {args.mode}, jobs {args.jobs or 'all cores'})")
     t0 = time.time()
-    res = S.run_sweep(specs, out, jobs=args.jobs, mode=args.mode, progress=say)
+    res = S.run_sweep(specs, out, jobs=args.jobs, mode=args.mode, progress=say, record=args.record)
     meta = {
         "started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(t0)),
         "wall_time_s": res.wall_time_s,
         "mode": args.mode,
+        "record": bool(args.record or args.mode != "direct"),
         "jobs": args.jobs,
         "ran": res.ran,
         "skipped": res.skipped,
@@ -156,7 +166,7 @@ def main(args: argparse.Namespace) -> int:
     ]
     (out / "resonance.json").write_text(json.dumps(checks, indent=2))
     figs = {}
-    if not args.no_figures and args.mode != "direct":
+    if not args.no_figures and (args.mode != "direct" or args.record):
         figs = make_figures(out, fig8_speeds=args.fig8_speeds, beam=args.fig_beam, say=say)
         meta["figures"] = figs
         S.write_table(out, res.rows, meta)

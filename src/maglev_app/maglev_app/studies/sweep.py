@@ -142,9 +142,9 @@ def plan(
     return specs
 
 
-def finished_summary(run_dir: Path, mode: str) -> dict | None:
-    """The run's summary if the run is finished (completed or unstable) and its data present, else
-    None.
+def finished_summary(run_dir: Path, mode: str, record: bool = False) -> dict | None:
+    """The run's summary if the run is finished (completed or unstable) and its data present (the
+    bag unless ``mode`` is direct without ``record``), else None.
     """
     sp = run_dir / "summary.json"
     try:
@@ -157,7 +157,7 @@ def finished_summary(run_dir: Path, mode: str) -> dict | None:
         or "max_rel_gap_error" not in s
     ):
         return None
-    if mode != "direct" and not (run_dir / "run.mcap").exists():
+    if (mode != "direct" or record) and not (run_dir / "run.mcap").exists():
         return None
     return s
 
@@ -350,14 +350,15 @@ class SweepResult:
     skipped: list[str] = field(default_factory=list)
 
 
-def _command(run_dir: Path, mode: str) -> list[str]:
-    """``maglev`` arguments of one run of the sweep."""
+def _command(run_dir: Path, mode: str, record: bool = False) -> list[str]:
+    """``maglev`` arguments of one run of the sweep (``record``: ``--record``, direct mode)."""
     return [
         "run",
         "--config",
         str(run_dir / "scenario.in.yaml"),
         "--mode",
         mode,
+        *(["--record"] if record else []),
         "--out",
         str(run_dir),
         "--overwrite",
@@ -395,6 +396,8 @@ class _Sweep:
         )  # each run is one process: no oversubscription of the cores
         self.env.setdefault("OPENBLAS_NUM_THREADS", "1")
         self.idle: list[_Worker] = []
+        #: direct runs also record their bag (``maglev run --record``)
+        self.record = False
 
     def _worker(self) -> _Worker:
         """An idle warm worker, or a new one."""
@@ -414,10 +417,10 @@ class _Sweep:
         log.parent.mkdir(exist_ok=True)
         log.write_text("")
         w = self._worker()
-        if not w.send(_command(d, self.mode), log):  # it died while idle: a fresh one
+        if not w.send(_command(d, self.mode, self.record), log):  # it died while idle
             w.close()
             w = self._worker()
-            w.send(_command(d, self.mode), log)
+            w.send(_command(d, self.mode, self.record), log)
         self.running.append(_Running(s, w, time.monotonic(), log))
         self.say(f"[start] {s.name} ({s.scenario.get('duration_s')} s sim) pid {w.proc.pid}")
 
@@ -439,7 +442,7 @@ class _Sweep:
 
     def _outcome(self, r: _Running, rc: int, wall: float) -> str:
         d = self.out / r.spec.name
-        summ = finished_summary(d, self.mode)
+        summ = finished_summary(d, self.mode, self.record)
         self.summaries[r.spec.name] = summ
         if summ is not None:
             return summ["status"] + (
@@ -484,6 +487,18 @@ class _Sweep:
         self.idle.clear()
 
 
+def _checked_jobs(mode: str, jobs: int | None, record: bool) -> int:
+    """The number of jobs (default: the cores); ``ValueError`` naming a bad argument."""
+    if mode not in ("single", "processes", "direct"):
+        raise ValueError(f"mode = {mode!r}; allowed: ['single', 'processes', 'direct']")
+    if record and mode != "direct":
+        raise ValueError(f"record: direct mode only (mode {mode!r} always records)")
+    jobs = int(jobs or os.cpu_count() or 1)
+    if jobs < 1:
+        raise ValueError(f"jobs = {jobs} is out of range [1, inf)")
+    return jobs
+
+
 def run_sweep(
     specs: list[RunSpec],
     out: str | Path,
@@ -492,22 +507,21 @@ def run_sweep(
     progress: Callable[[str], None] | None = print,
     python: str = sys.executable,
     poll_s: float = 0.2,
+    record: bool = False,
 ) -> SweepResult:
-    """Run the matrix ``specs`` into ``out/<name>/`` with at most ``jobs`` runs at a time.
+    """Run the matrix ``specs`` into ``out/<name>/`` with at most ``jobs`` runs at a time;
+    ``record``: direct runs record their bags too (``maglev run --mode direct --record``).
 
     Returns every run's row (finished before, completed now, unstable, failed), in matrix order.
     """
-    if mode not in ("single", "processes", "direct"):
-        raise ValueError(f"mode = {mode!r}; allowed: ['single', 'processes', 'direct']")
-    jobs = int(jobs or os.cpu_count() or 1)
-    if jobs < 1:
-        raise ValueError(f"jobs = {jobs} is out of range [1, inf)")
+    jobs = _checked_jobs(mode, jobs, record)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     sw = _Sweep(out, mode, jobs, python, progress or (lambda _m: None), len(specs))
+    sw.record = record
     todo, skipped = [], []
     for s in specs:
-        done = finished_summary(out / s.name, mode)
+        done = finished_summary(out / s.name, mode, record)
         if done is not None:
             sw.summaries[s.name] = done
             skipped.append(s.name)

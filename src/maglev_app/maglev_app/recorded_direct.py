@@ -1,0 +1,127 @@
+"""A direct run that records its bag (``maglev run --mode direct --record``).
+
+The direct scheduler runs the step plan with plain calls; wrapped around each phase, the topics
+its node would publish after it (:mod:`maglev_interfaces.topics`) are encoded by the nodes' own
+encoders and codecs (:mod:`maglev_nodes.signals`) from the same role, inputs and outputs, and
+each completed step goes to the run's :class:`LockstepRecorder` (the same ordering, recording plan
+and writer process as the bus modes).  So the bag's per-step messages are byte for byte those of
+``--mode single`` and ``--mode processes`` (tested), without a bus: no message is delivered,
+decoded or acknowledged, only encoded once for the file.  What a bus run has and this one has
+not: the nodes' ``/diagnostics`` (there are no nodes).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+from maglev_cosim.bringup import RunModels
+from maglev_cosim.plan import CONTROLLER, GUIDEWAY, VEHICLE, PhaseSpec
+from maglev_cosim.scheduler import RunResult, StepRecord, run_single
+from maglev_interfaces import msgs
+from maglev_interfaces import topics as T
+from maglev_nodes.record_plan import RECORD_ALL, SUMMARY_TOPICS, RecordPlan
+from maglev_nodes.signals import BEFORE_PHASE, TopicLayout, encoder
+from maglev_nodes.sim_clock_node import open_recorder, open_writer
+from maglev_runtime.bus.inproc import InprocBus
+from maglev_runtime.clock import COMPLETED, INTERRUPTED, UNSTABLE, ClockResult
+
+#: the node that runs instance i of a role (what the topic table names as publisher)
+_NODE_OF: dict[str, Callable[[int], str]] = {
+    GUIDEWAY: lambda i: T.GUIDEWAY_NODE,
+    VEHICLE: lambda i: T.VEHICLE_NODE,
+    CONTROLLER: T.controller_node_name,
+}
+
+
+class Interrupted(Exception):
+    """The run was stopped by a signal after a completed step (``args[0]``: the signal)."""
+
+
+class _StepEncoder:
+    """Wraps the phases of a direct run so that each also encodes its node's topics into
+    :attr:`step` (topic -> CDR) as the node publishes them: those ``plan`` records at step k.
+    """
+
+    def __init__(self, models: RunModels, plan: RecordPlan) -> None:
+        shape = models.shape
+        self.h_ns = shape.h_ns
+        recorded = {name for name, _ in plan.step_topics(shape)}
+        table = T.run_topics(shape.n_groups, shape.magnet_model)
+        self.table = [t for t in table if t.name in recorded]
+        layout = TopicLayout(models)
+        self.codecs = {t.name: layout.codec(t.name) for t in self.table}
+        self.every = plan.every
+        self.every_step = set(SUMMARY_TOPICS)
+        self.step: dict[str, bytes] = {}
+
+    def wrap(self, spec: PhaseSpec, i: int, role: Any, fn: Callable) -> Callable:
+        node = _NODE_OF[spec.role](i)
+        topics = [t.name for t in self.table if t.publisher == node and t.phase == spec.key]
+        before = [t for t in topics if t in BEFORE_PHASE]
+        after = [t for t in topics if t not in BEFORE_PHASE]
+        codecs, step, h_ns, every = self.codecs, self.step, self.h_ns, self.every
+        sparse = [t for t in topics if t not in self.every_step]  # recorded every N-th step
+
+        def encode(topics: list[str], k: int, ins: dict, outs: dict) -> None:
+            for topic in topics:
+                if every > 1 and k % every and topic in sparse:
+                    continue
+                step[topic] = codecs[topic].encode(k * h_ns, *encoder(topic)(role, ins, outs))
+
+        def run(k: int, ins: dict) -> dict:
+            encode(before, k, ins, {})
+            outs = fn(k, ins)
+            encode(after, k, ins, outs)
+            return outs
+
+        return run
+
+
+def run_direct_recorded(
+    models: RunModels,
+    mcap: Path,
+    plan: RecordPlan = RECORD_ALL,
+    overwrite: bool = False,
+    interrupted: Callable[[], str | None] | None = None,
+    record_process: bool = True,
+) -> RunResult:
+    """The scenario of ``models`` run directly, recorded to ``mcap`` as ``plan`` says.
+
+    ``interrupted()`` is asked after every step: a signal name stops the run there (the bag is
+    closed with the steps done and an ``interrupted`` stop record) and raises
+    :class:`Interrupted`.  ``record_process``: the bag is written by a child process.
+    """
+    sc, shape = models.scenario, models.shape
+    enc = _StepEncoder(models, plan)
+    writer = open_writer(sc, mcap, shape, overwrite, plan, process=record_process)
+    recorder = open_recorder(InprocBus(), writer, shape, plan)
+    done = [0]
+    t0 = time.perf_counter()
+
+    def on_step(rec: StepRecord) -> None:
+        for topic, data in enc.step.items():
+            recorder.record_cdr(topic, msgs.JOINT_STATE, data)
+        enc.step.clear()
+        recorder.flush(rec.k)
+        done[0] = rec.k + 1
+        sig = interrupted() if interrupted is not None else None
+        if sig:
+            raise Interrupted(sig)
+
+    result = ClockResult(INTERRUPTED, 0, shape.n_steps, None, 0.0)
+    try:
+        res = run_single(sc, on_step=on_step, models=models, wrap=enc.wrap)
+        result.status = COMPLETED if res.steps_done == shape.n_steps else UNSTABLE
+        result.unstable_cause = res.unstable_cause
+        return res
+    except Interrupted as exc:
+        result.error = f"interrupted by {exc.args[0]} at step {done[0]}"
+        raise
+    finally:
+        result.completed_steps = done[0]
+        result.wall_time_s = time.perf_counter() - t0
+        result.stopped_unix_ns = time.time_ns()
+        recorder.finish(done[0] - 1, result.as_dict())
+        recorder.close()
