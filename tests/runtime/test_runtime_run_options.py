@@ -170,3 +170,13 @@ def test_record_options_are_checked_by_mode(tmp_path):
     assert summ["recording"]["every"] == 3 and summ["recorded_steps"] == summ["sim_steps"]
     assert (tmp_path / "c" / "timeseries.npz").exists()
     assert read_run(tmp_path / "c" / "run.mcap").recording["every"] == 3
+    p = run_maglev(cfg, tmp_path / "d", "direct", "--bag-writer", "thread")
+    assert (
+        p.returncode == 2 and "--bag-writer: --mode single or --mode direct --record" in p.stderr
+    )
+    p = run_maglev(cfg, tmp_path / "e", "processes", "--bag-writer", "thread")
+    assert p.returncode == 2 and "--bag-writer" in p.stderr, p.stderr
+    p = run_maglev(cfg, tmp_path / "f", "direct", "--record", "--bag-writer", "thread")
+    assert p.returncode == 0, p.stderr[-2000:]
+    a, b = read_run(tmp_path / "f" / "run.mcap"), read_run(tmp_path / "c" / "run.mcap")
+    assert a[T.T_GAP_GMU].raw == b[T.T_GAP_GMU].raw  # the same bag, whoever writes it

@@ -214,3 +214,20 @@ def test_a_direct_sweep_records_bags_with_record(tmp_path):
     assert S.finished_summary(tmp_path / "sw" / specs[0].name, "direct", record=True) is None
     with pytest.raises(ValueError, match="record: direct mode only"):
         S.run_sweep(specs, tmp_path / "x", mode="single", progress=None, record=True)
+
+
+def test_a_sweep_lets_the_runs_write_their_bags_in_their_thread_when_cores_are_busy(
+    tmp_path, monkeypatch
+):
+    """A writer process per run pays where a core is idle, not when the runs fill every core."""
+    monkeypatch.setattr(S.os, "cpu_count", lambda: 4)
+
+    def cmd(mode, jobs, record=False):
+        sw = S._Sweep(tmp_path, mode, jobs, "python", lambda m: None, 1)
+        sw.record = record
+        return sw._command(tmp_path / "r")
+
+    assert "--bag-writer" not in cmd("single", 2)
+    assert cmd("single", 3)[-6:-4] == ["--bag-writer", "thread"]
+    assert "--bag-writer" in cmd("direct", 4, record=True)
+    assert "--bag-writer" not in cmd("direct", 4) and "--bag-writer" not in cmd("processes", 4)

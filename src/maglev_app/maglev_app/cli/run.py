@@ -187,6 +187,15 @@ def _add_output_options(p: argparse.ArgumentParser) -> None:
         "record (byte for byte), encoded straight from the phases (the bus modes always record)",
     )
     p.add_argument(
+        "--bag-writer",
+        choices=["process", "thread"],
+        default=None,
+        help="--mode single and direct --record: the bag is written by a child process "
+        "(default: faster where a core is idle) or by the run's own thread (faster where every "
+        "core is busy, e.g. sweeps with as many jobs as cores: maglev sweep chooses it); "
+        "processes mode: always a child process of the sim clock",
+    )
+    p.add_argument(
         "--record-topics",
         metavar="PATTERNS",
         help="recorded runs: record only these per-step topics (comma separated names or shell "
@@ -287,13 +296,17 @@ def _save_series(res, out: Path) -> None:
     )
 
 
-def run_direct_bag(models: bringup.RunModels, out: Path, plan: RecordPlan, interrupted) -> dict:
+def run_direct_bag(
+    models: bringup.RunModels, out: Path, plan: RecordPlan, interrupted, record_process: bool
+) -> dict:
     """``--mode direct --record``: the direct run's summary and series (as without
     ``--record``) and ``out/run.mcap``; an interrupted run's summary is the bag's.
     """
     mcap = out / "run.mcap"
     try:
-        res = run_direct_recorded(models, mcap, plan, overwrite=True, interrupted=interrupted)
+        res = run_direct_recorded(
+            models, mcap, plan, True, interrupted, record_process=record_process
+        )
     except Interrupted:
         return summary_from_mcap(mcap, models.mech)
     _save_series(res, out)
@@ -321,6 +334,7 @@ def run_bus(
             interrupted=interrupted,
             record=plan,
             realtime=args.realtime,
+            record_process=args.bag_writer != "thread",
         )
     else:
         res = launch.run_processes(
@@ -364,6 +378,13 @@ def _check_processes_options(args: argparse.Namespace, mode: str) -> None:
         raise ValueError("--external is only meaningful with --mode processes")
     if args.layout != "per-node" and mode != "processes":
         raise ValueError("--layout is only meaningful with --mode processes")
+    if args.bag_writer is not None and (
+        mode == "processes" or (mode == "direct" and not args.record)
+    ):
+        raise ValueError(
+            "--bag-writer: --mode single or --mode direct --record only (processes mode: the "
+            "sim clock's child process writes the bag)"
+        )
     if mode == "processes":
         parse_tcp_endpoint(args.zenoh_router)
 
@@ -399,7 +420,9 @@ def main(args: argparse.Namespace) -> int:
         old[sig] = signal.signal(sig, lambda s, f: seen.append(signal.Signals(s).name))
     try:
         if mode == "direct" and args.record:
-            summ = run_direct_bag(models, out, plan, lambda: seen[0] if seen else None)
+            summ = run_direct_bag(
+                models, out, plan, lambda: seen[0] if seen else None, args.bag_writer != "thread"
+            )
         elif mode == "direct":
             signal.signal(signal.SIGINT, old[signal.SIGINT])
             summ = run_direct(sc, out, models)

@@ -350,8 +350,12 @@ class SweepResult:
     skipped: list[str] = field(default_factory=list)
 
 
-def _command(run_dir: Path, mode: str, record: bool = False) -> list[str]:
-    """``maglev`` arguments of one run of the sweep (``record``: ``--record``, direct mode)."""
+def _command(
+    run_dir: Path, mode: str, record: bool = False, bag_thread: bool = False
+) -> list[str]:
+    """``maglev`` arguments of one run of the sweep (``record``: ``--record``, direct mode;
+    ``bag_thread``: the run's thread writes its bag).
+    """
     return [
         "run",
         "--config",
@@ -359,6 +363,7 @@ def _command(run_dir: Path, mode: str, record: bool = False) -> list[str]:
         "--mode",
         mode,
         *(["--record"] if record else []),
+        *(["--bag-writer", "thread"] if bag_thread else []),
         "--out",
         str(run_dir),
         "--overwrite",
@@ -399,6 +404,14 @@ class _Sweep:
         #: direct runs also record their bag (``maglev run --record``)
         self.record = False
 
+    def _command(self, d: Path) -> list[str]:
+        # a run's bag is written by a child process where a core is idle; with every core busy
+        # with runs, a writer process per run cost 12-25 % in a recorded sweep (measured), so the
+        # run's own thread writes it
+        bag_thread = self.mode == "single" or self.record
+        bag_thread = bag_thread and 2 * self.jobs > (os.cpu_count() or 1)
+        return _command(d, self.mode, self.record, bag_thread)
+
     def _worker(self) -> _Worker:
         """An idle warm worker, or a new one."""
         while self.idle:
@@ -417,10 +430,10 @@ class _Sweep:
         log.parent.mkdir(exist_ok=True)
         log.write_text("")
         w = self._worker()
-        if not w.send(_command(d, self.mode, self.record), log):  # it died while idle
+        if not w.send(self._command(d), log):  # it died while idle
             w.close()
             w = self._worker()
-            w.send(_command(d, self.mode, self.record), log)
+            w.send(self._command(d), log)
         self.running.append(_Running(s, w, time.monotonic(), log))
         self.say(f"[start] {s.name} ({s.scenario.get('duration_s')} s sim) pid {w.proc.pid}")
 
