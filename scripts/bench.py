@@ -307,6 +307,8 @@ def launch_run(
     from maglev_app import launch
     from maglev_cosim.scenario import Scenario
 
+    if mode == "direct-record":
+        return _direct_record_run(duration_s, groups)
     sc = Scenario(speed_kmh=SPEED_KMH, duration_s=duration_s, mode=mode, groups=groups)
     with tempfile.TemporaryDirectory() as td:
         t0 = time.perf_counter()
@@ -339,6 +341,34 @@ def launch_run(
         "recorded_messages": recorded,
         "clock_cpu_s": (res.clock or {}).get("cpu_s"),
         "record_s": (res.clock or {}).get("record_s"),
+    }
+
+
+def _direct_record_run(duration_s: float, groups: str) -> dict:
+    """``maglev run --mode direct --record``: the direct scheduler encoding every topic into the
+    bag (RTF over the step loop, as for the other runtimes; ``wall_incl_start_s``: roles built,
+    writer started and the bag closed too).
+    """
+    from maglev_app.recorded_direct import run_direct_recorded
+    from maglev_cosim.bringup import build_models
+    from maglev_cosim.scenario import Scenario
+
+    models = build_models(Scenario(speed_kmh=SPEED_KMH, duration_s=duration_s, groups=groups))
+    with tempfile.TemporaryDirectory() as td:
+        t0 = time.perf_counter()
+        res = run_direct_recorded(models, Path(td) / "run.mcap")
+        wall = time.perf_counter() - t0
+        recorded = _recorded_messages(Path(td) / "run.mcap")
+    sim = res.steps_done * models.h_s
+    return {
+        "status": "completed" if res.stable else "unstable",
+        "completed_steps": res.steps_done,
+        "n_steps": models.n_steps,
+        "sim_s": sim,
+        "wall_s": res.wall_time_s,
+        "wall_incl_start_s": wall,
+        "rtf": sim / res.wall_time_s,
+        "recorded_messages": recorded,
     }
 
 
@@ -667,6 +697,14 @@ def _reference_runs(res: dict, quick: bool) -> None:
     ref = res["reference"]
     ref["direct"] = _attempt("direct", _median_of, repeats, lambda: direct_rtf(ref_s))
     res["breakdown"] = _attempt("breakdown", _breakdown, 0.3 if quick else 1.0)
+    ref["direct_record"] = _attempt(
+        "direct --record",
+        _median_of,
+        repeats,
+        lambda: run_child(
+            ["launch", json.dumps({"mode": "direct-record", "duration_s": ref_s})], 600
+        ),
+    )
     ref["mode_single"] = _attempt(
         "mode single",
         _median_of,
@@ -926,6 +964,7 @@ def _md_reference(r: dict) -> list[str]:
     ]
     rows = (
         ("direct scheduler (`run_single`)", "direct", 10, "(≥ 10 for single)"),
+        ("`--mode direct --record` (no bus, the same bag as single)", "direct_record", 10, "–"),
         ("`--mode single` (in-process bus)", "mode_single", 10, "≥ 10"),
         (
             "`--mode single`, the bag written in the run's thread (before: no writer process)",

@@ -42,6 +42,7 @@ def test_bench_quick_writes_results(tmp_path):
     assert {"cpu_model", "cores", "python", "numpy", "date"} <= set(res["machine"])
     assert {
         "direct",
+        "direct_record",
         "mode_single",
         "mode_single_writer_in_process",
         "mode_processes",

@@ -167,7 +167,8 @@ def test_record_options_are_checked_by_mode(tmp_path):
     p = run_maglev(cfg, tmp_path / "c", "direct", "--record", "--record-every", "3")
     assert p.returncode == 0, p.stderr[-2000:]
     summ = json.loads((tmp_path / "c" / "summary.json").read_text())
-    assert summ["recording"]["every"] == 3 and summ["recorded_steps"] == summ["sim_steps"]
+    assert summ["recording"]["every"] == 3
+    assert len(read_run(tmp_path / "c" / "run.mcap")[T.T_GAP_GMU]) == summ["sim_steps"] == 100
     assert (tmp_path / "c" / "timeseries.npz").exists()
     assert read_run(tmp_path / "c" / "run.mcap").recording["every"] == 3
     p = run_maglev(cfg, tmp_path / "d", "direct", "--bag-writer", "thread")
@@ -180,3 +181,45 @@ def test_record_options_are_checked_by_mode(tmp_path):
     assert p.returncode == 0, p.stderr[-2000:]
     a, b = read_run(tmp_path / "f" / "run.mcap"), read_run(tmp_path / "c" / "run.mcap")
     assert a[T.T_GAP_GMU].raw == b[T.T_GAP_GMU].raw  # the same bag, whoever writes it
+
+
+def _failing_writes(monkeypatch, after: int, where: str = "write_many"):
+    """The bag's writer raises ENOSPC on its ``after``-th ``where`` call and later ones (the
+    in-process writer, which the runs below ask for: a forked one would not see the patch).
+    """
+    import errno
+
+    from maglev_runtime.recording import mcap_writer
+
+    orig = getattr(mcap_writer.McapRunWriter, where)
+    calls = [0]
+
+    def failing(self, *a, **kw):
+        calls[0] += 1
+        if calls[0] >= after:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return orig(self, *a, **kw)
+
+    monkeypatch.setattr(mcap_writer.McapRunWriter, where, failing)
+
+
+def test_a_bag_that_cannot_be_closed_fails_a_completed_run(tmp_path, monkeypatch):
+    """The file is written to the end only at close (a short run): its failure there is the
+    run's failure, not a completed run with a broken bag.
+    """
+    _failing_writes(monkeypatch, 1, "close")
+    res = run_single_nodes(SC, tmp_path / "run", record_process=False)
+    assert res.status == "failed", (res.status, res.error)
+    assert res.error.startswith("recording failed: closing the bag:") and "No space" in res.error
+
+
+def test_a_bag_that_cannot_be_written_fails_a_direct_recorded_run(tmp_path, monkeypatch):
+    from maglev_app.cli.main import main
+
+    _failing_writes(monkeypatch, 20)
+    out = tmp_path / "run"
+    argv = ["run", "--speed-kmh", "300", "--duration-s", "0.05", "--mode", "direct", "--record"]
+    rc = main([*argv, "--bag-writer", "thread", "--out", str(out), "--quiet"])
+    summ = json.loads((out / "summary.json").read_text())
+    assert rc == 1 and summ["status"] == "failed", summ
+    assert summ["error"].startswith("recording failed:") and "No space" in summ["error"]

@@ -210,6 +210,7 @@ def test_a_direct_sweep_records_bags_with_record(tmp_path):
         assert (tmp_path / "sw" / s.name / "run.mcap").stat().st_size > 10_000
         assert (tmp_path / "sw" / s.name / "timeseries.npz").exists()
         assert S.finished_summary(tmp_path / "sw" / s.name, "direct", record=True) is not None
+        assert S.finished_summary(tmp_path / "sw" / s.name, "single") is None  # another mode's
     (tmp_path / "sw" / specs[0].name / "run.mcap").unlink()  # a recorded run without its bag
     assert S.finished_summary(tmp_path / "sw" / specs[0].name, "direct", record=True) is None
     with pytest.raises(ValueError, match="record: direct mode only"):

@@ -19,13 +19,13 @@ from typing import Any, Callable
 from maglev_cosim.bringup import RunModels
 from maglev_cosim.plan import CONTROLLER, GUIDEWAY, VEHICLE, PhaseSpec
 from maglev_cosim.scheduler import RunResult, StepRecord, run_single
-from maglev_interfaces import msgs
 from maglev_interfaces import topics as T
 from maglev_nodes.record_plan import RECORD_ALL, SUMMARY_TOPICS, RecordPlan
 from maglev_nodes.signals import BEFORE_PHASE, TopicLayout, encoder
 from maglev_nodes.sim_clock_node import open_recorder, open_writer
 from maglev_runtime.bus.inproc import InprocBus
-from maglev_runtime.clock import COMPLETED, INTERRUPTED, UNSTABLE, ClockResult
+from maglev_runtime.clock import COMPLETED, FAILED, INTERRUPTED, UNSTABLE, ClockResult
+from maglev_runtime.recording.lockstep_recorder import LockstepRecorder
 
 #: the node that runs instance i of a role (what the topic table names as publisher)
 _NODE_OF: dict[str, Callable[[int], str]] = {
@@ -37,6 +37,10 @@ _NODE_OF: dict[str, Callable[[int], str]] = {
 
 class Interrupted(Exception):
     """The run was stopped by a signal after a completed step (``args[0]``: the signal)."""
+
+
+class RecordingFailed(RuntimeError):
+    """The bag could not be written (``args[0]``: the writer's error); the run stopped."""
 
 
 class _StepEncoder:
@@ -52,6 +56,7 @@ class _StepEncoder:
         self.table = [t for t in table if t.name in recorded]
         layout = TopicLayout(models)
         self.codecs = {t.name: layout.codec(t.name) for t in self.table}
+        self.types = {t.name: t.msg_type for t in self.table}
         self.every = plan.every
         self.every_step = set(SUMMARY_TOPICS)
         self.step: dict[str, bytes] = {}
@@ -62,6 +67,8 @@ class _StepEncoder:
         before = [t for t in topics if t in BEFORE_PHASE]
         after = [t for t in topics if t not in BEFORE_PHASE]
         codecs, step, h_ns, every = self.codecs, self.step, self.h_ns, self.every
+        if not topics:
+            return fn
         sparse = [t for t in topics if t not in self.every_step]  # recorded every N-th step
 
         def encode(topics: list[str], k: int, ins: dict, outs: dict) -> None:
@@ -91,7 +98,9 @@ def run_direct_recorded(
 
     ``interrupted()`` is asked after every step: a signal name stops the run there (the bag is
     closed with the steps done and an ``interrupted`` stop record) and raises
-    :class:`Interrupted`.  ``record_process``: the bag is written by a child process.
+    :class:`Interrupted`.  A bag that cannot be written (its writer failed, the disk is full)
+    stops the run and raises :class:`RecordingFailed`.  ``record_process``: the bag is written
+    by a child process.
     """
     sc, shape = models.scenario, models.shape
     enc = _StepEncoder(models, plan)
@@ -102,26 +111,56 @@ def run_direct_recorded(
 
     def on_step(rec: StepRecord) -> None:
         for topic, data in enc.step.items():
-            recorder.record_cdr(topic, msgs.JOINT_STATE, data)
+            recorder.record_cdr(topic, enc.types[topic], data)
         enc.step.clear()
-        recorder.flush(rec.k)
+        try:
+            recorder.flush(rec.k)
+        except (OSError, RuntimeError) as exc:
+            raise RecordingFailed(str(exc)) from exc
         done[0] = rec.k + 1
         sig = interrupted() if interrupted is not None else None
         if sig:
             raise Interrupted(sig)
 
-    result = ClockResult(INTERRUPTED, 0, shape.n_steps, None, 0.0)
+    result = ClockResult(FAILED, 0, shape.n_steps, None, 0.0)
     try:
         res = run_single(sc, on_step=on_step, models=models, wrap=enc.wrap)
         result.status = COMPLETED if res.steps_done == shape.n_steps else UNSTABLE
         result.unstable_cause = res.unstable_cause
-        return res
     except Interrupted as exc:
-        result.error = f"interrupted by {exc.args[0]} at step {done[0]}"
+        result.status, result.error = (
+            INTERRUPTED,
+            f"interrupted by {exc.args[0]} at step {done[0]}",
+        )
+        raise
+    except RecordingFailed as exc:
+        result.error = f"recording failed: {exc}"
+        raise
+    except BaseException as exc:  # a bug or Ctrl-C in library use: the bag says so
+        result.error = f"{type(exc).__name__}: {exc}"
         raise
     finally:
         result.completed_steps = done[0]
         result.wall_time_s = time.perf_counter() - t0
         result.stopped_unix_ns = time.time_ns()
-        recorder.finish(done[0] - 1, result.as_dict())
+        err = _close_bag(recorder, result)
+    if err is not None:
+        raise RecordingFailed(err)
+    return res
+
+
+def _close_bag(recorder: LockstepRecorder, result: ClockResult) -> str | None:
+    """Write the stop record (unless the writer failed already) and close the bag; the
+    recording's error if there is one.
+    """
+    err = None
+    if not (result.error or "").startswith("recording failed"):
+        try:
+            recorder.finish(result.completed_steps - 1, result.as_dict())
+        except (OSError, RuntimeError) as exc:
+            err = str(exc)
+    try:
         recorder.close()
+    except (OSError, RuntimeError) as exc:
+        err = err or f"closing the bag: {exc}"
+    return err

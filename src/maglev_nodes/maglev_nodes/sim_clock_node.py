@@ -34,7 +34,7 @@ from maglev_nodes.record_plan import RECORD_ALL, SUMMARY_TOPICS, RecordPlan, rec
 from maglev_runtime.bus import create_bus
 from maglev_runtime.bus.base import Bus
 from maglev_runtime.bus.router import DEFAULT_ROUTER, RouterHandle, ensure_router
-from maglev_runtime.clock import COMPLETED, INTERRUPTED, SimClock
+from maglev_runtime.clock import COMPLETED, FAILED, INTERRUPTED, UNSTABLE, SimClock
 from maglev_runtime.executor import Executor
 from maglev_runtime.recording.lockstep_recorder import LockstepRecorder
 from maglev_runtime.recording.mcap_writer import McapRunWriter
@@ -172,30 +172,33 @@ class SimClockNode:
         pass
 
     def finish(self) -> dict:
-        """After the run: the clock's result with the recording's problems, the file closed."""
+        """After the run: the clock's result with the recording's problems, the file closed.
+
+        A recording that failed (while running, while writing the last steps or closing the
+        file) fails a run that had completed or gone unstable: its bag is not whole.
+        """
         if self.clock.result is None:  # the executor did not run the clock to its end
             self.clock.abort(INTERRUPTED, f"interrupted at step {self.clock.completed + 1}")
         res = self.clock.result
-        out = res.as_dict()
         if self.recorder is None:
-            return out
-        clock = self.clock
-        if clock.recording_error is None:
+            return res.as_dict()
+        err, problems = self.clock.recording_error, []
+        if err is None:
             try:
-                out["recording_problems"] = self.recorder.finish(
-                    res.completed_steps - 1, res.as_dict()
-                )
+                problems = self.recorder.finish(res.completed_steps - 1, res.as_dict())
             except (OSError, RuntimeError) as exc:
-                clock.recording_error = str(exc)
-        if clock.recording_error is not None:  # the bag keeps what its writer wrote
-            out["recording_problems"] = [f"recording failed: {clock.recording_error}"]
-        out["recorded_messages"] = self.recorder.count
+                err = str(exc)
         try:
             self.close()
         except (OSError, RuntimeError) as exc:
-            if clock.recording_error is None:
-                out.setdefault("recording_problems", []).append(f"closing the bag failed: {exc}")
-                print(f"sim_clock: error: closing the bag failed: {exc}", file=sys.stderr)
+            err = err or f"closing the bag: {exc}"
+        if err is not None:
+            problems = [f"recording failed: {err}"]
+            if res.status in (COMPLETED, UNSTABLE):
+                res.status, res.error, res.failed_node = FAILED, problems[0], None
+        out = res.as_dict()
+        out["recording_problems"] = problems
+        out["recorded_messages"] = self.recorder.count
         return out
 
     def close(self) -> None:

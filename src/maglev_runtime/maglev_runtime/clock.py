@@ -468,7 +468,7 @@ class SimClock:
             self.recorder.flush(self.completed)
         except (OSError, RuntimeError) as exc:
             self.recording_error = str(exc)
-            raise RunFailed(f"recording failed: {exc}", "recorder") from exc
+            raise RunFailed(f"recording failed: {exc}") from exc
 
     def _drain_step(self) -> bool:
         """Collect in-flight messages of completed steps and the nodes' final diagnostics."""

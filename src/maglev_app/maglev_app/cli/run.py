@@ -23,7 +23,7 @@ import numpy as np
 
 from maglev_app import launch
 from maglev_app.layout import parse_layout
-from maglev_app.recorded_direct import Interrupted, run_direct_recorded
+from maglev_app.recorded_direct import Interrupted, RecordingFailed, run_direct_recorded
 from maglev_app.results import summary_from_mcap
 from maglev_cosim import bringup
 from maglev_cosim.scenario import Scenario
@@ -308,10 +308,17 @@ def run_direct_bag(
             models, mcap, plan, True, interrupted, record_process=record_process
         )
     except Interrupted:
-        return summary_from_mcap(mcap, models.mech)
-    _save_series(res, out)
-    summ = make_summary(res)
-    summ["recorded_steps"] = int(res.steps_done)
+        summ = summary_from_mcap(mcap, models.mech)
+    except RecordingFailed as exc:  # the run stopped: what the bag holds, and why it failed
+        try:
+            summ = summary_from_mcap(mcap, models.mech)
+        except Exception:  # noqa: BLE001 - a bag too broken to summarise
+            summ = {"stable": False, "sim_steps": 0}
+        summ.update(status="failed", stable=False, error=f"recording failed: {exc}")
+    else:
+        _save_series(res, out)
+        summ = make_summary(res)
+        summ["recorded_steps"] = int(res.steps_done)
     if plan.limited:
         summ["recording"] = plan.metadata(models.shape)
     return summ
@@ -430,11 +437,17 @@ def main(args: argparse.Namespace) -> int:
             summ, _res = run_bus(
                 sc, out, args, lambda: seen[0] if seen else None, plan, models.shape
             )
+        # before the handlers are restored: a signal now must not lose the summary
+        (out / "summary.json").write_text(json.dumps(summ, indent=2, sort_keys=False, default=str))
     finally:
         for sig, h in old.items():
             signal.signal(sig, h)
-    (out / "summary.json").write_text(json.dumps(summ, indent=2, sort_keys=False, default=str))
     _print(summ, args.quiet)
+    return _exit_code(summ)
+
+
+def _exit_code(summ: dict) -> int:
+    """The exit code of a run's summary (module docstring), its reason on stderr."""
     if summ.get("status") == "interrupted":
         print(f"maglev run: {summ.get('error')}", file=sys.stderr)
         return 130

@@ -159,6 +159,8 @@ def finished_summary(run_dir: Path, mode: str, record: bool = False) -> dict | N
         return None
     if (mode != "direct" or record) and not (run_dir / "run.mcap").exists():
         return None
+    if s.get("mode", mode) != mode:  # another mode's run (e.g. direct where single is asked)
+        return None
     return s
 
 

@@ -63,6 +63,8 @@ class LockstepRecorder(Recorder):
         self.diag_from: set[str] = set()
         #: wall time spent writing completed steps to the MCAP file [s]
         self.write_s = 0.0
+        #: the writer's error on a message written from a bus callback, else None
+        self.write_error: str | None = None
         super().__init__(bus, writer, topics=step_topics + other_topics)
         writer.add_topic(TOPIC_CLOCK, msgs.CLOCK, QOS_CLOCK)
         writer.add_topic(TOPIC_CONTROL, STRING, QOS_LOCKSTEP)
@@ -74,7 +76,7 @@ class LockstepRecorder(Recorder):
             self._note_diag(data)
         if topic not in self._step_set:
             if k <= self.flushed:
-                Recorder.record_cdr(self, topic, msg_type, data)
+                self._write_now(topic, msg_type, data)
             else:
                 self._other.setdefault(k, []).append((topic, msg_type, bytes(data)))
             return
@@ -90,6 +92,17 @@ class LockstepRecorder(Recorder):
             self.duplicates.append(f"second message on {topic} for step {k}")
             return
         box[topic] = bytes(data)
+
+    def _write_now(self, topic: str, msg_type: str, data: bytes) -> None:
+        """Write a late message of a written step; in a bus callback, so a writer that failed is
+        remembered (the next :meth:`flush` raises it) instead of raised into the bus.
+        """
+        if self.write_error is not None:
+            return
+        try:
+            Recorder.record_cdr(self, topic, msg_type, data)
+        except (OSError, RuntimeError) as exc:
+            self.write_error = str(exc)
 
     def _note_diag(self, data: bytes) -> None:
         try:
@@ -122,7 +135,12 @@ class LockstepRecorder(Recorder):
         self.flushed = k
 
     def flush(self, completed: int) -> int:
-        """Write every complete step up to ``completed`` (in order); returns the last written."""
+        """Write every complete step up to ``completed`` (in order); returns the last written.
+
+        Raises ``RuntimeError`` if the writer failed on a message written from a bus callback.
+        """
+        if self.write_error is not None:
+            raise RuntimeError(self.write_error)
         t0 = time.perf_counter()
         while self.flushed < completed and self.step_complete(self.flushed + 1):
             self._write_step(self.flushed + 1)
@@ -133,6 +151,8 @@ class LockstepRecorder(Recorder):
         """Write what is left of the steps up to ``completed`` (even if incomplete), drop later
         steps, write the final run-control message; returns the problems found.
         """
+        if self.write_error is not None:
+            raise RuntimeError(self.write_error)
         problems = list(self.duplicates)
         while self.flushed < completed:
             k = self.flushed + 1

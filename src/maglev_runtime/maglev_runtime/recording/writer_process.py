@@ -15,14 +15,17 @@ the file with its summary, so nothing the run sent is lost.  :meth:`McapWriterPr
 waits for the file to be complete and raises if the child failed (e.g. the disk filled).
 
 Fork, not spawn: the child starts at once with what the run imported (a spawned interpreter
-needs ~0.35 s to import the writer, during which the pipe would fill and stall the run).  Fork
-only where no other thread runs (open the writer before a middleware session starts its
-threads): :func:`open_run_writer` falls back to the in-process writer otherwise.
+needs ~0.35 s to import the writer, during which the pipe would fill and stall the run).  The
+child only reads the pipe and writes the file: it touches no lock of the parent's libraries.
+Still, fork only where no other Python thread runs (open the writer before a middleware session
+starts its threads): :func:`open_run_writer` falls back to the in-process writer otherwise.
+Native threads that idle in a pool (OpenBLAS) are left behind harmlessly.
 """
 
 from __future__ import annotations
 
 import fcntl
+import gc
 import os
 import pickle
 import signal
@@ -90,6 +93,9 @@ class McapWriterProcess:
             if self.pid == 0:  # the child: never returns
                 code = 1
                 try:
+                    # the parent's objects are not the child's to collect (a finaliser could
+                    # close an fd number the child reuses)
+                    gc.freeze()
                     for s in _STOP_SIGNALS:  # the run stops in order and closes the pipe
                         signal.signal(s, signal.SIG_IGN)
                     signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
@@ -97,6 +103,12 @@ class McapWriterProcess:
                     code = _serve(calls_r, status_w, kwargs)
                 finally:
                     os._exit(code)
+        except OSError:  # no fork (e.g. out of processes): nothing claimed stays behind
+            for fd in (calls_r, self._calls, self._status, status_w):
+                os.close(fd)
+            self._closed = True
+            self.path.unlink(missing_ok=True)
+            raise
         finally:
             signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
         os.close(calls_r)
@@ -148,7 +160,11 @@ class McapWriterProcess:
             return
         self._closed = True
         os.close(self._calls)  # EOF: the child writes what is left and closes the file
-        _, status = os.waitpid(self.pid, 0)
+        blocked = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
+        try:  # a Ctrl-C must not leave the child's error unread and the child a zombie
+            _, status = os.waitpid(self.pid, 0)
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
         code = os.waitstatus_to_exitcode(status)
         with os.fdopen(self._status, "rb") as f:
             err = f.read().decode(errors="replace").strip()
@@ -181,12 +197,17 @@ class McapWriterProcess:
             raise RuntimeError(f"MCAP writer for {self.path} is closed")
         body = pickle.dumps((call, args), protocol=pickle.HIGHEST_PROTOCOL)
         view = memoryview(len(body).to_bytes(_HEAD, "little") + body)
+        # a frame goes out whole: a signal's exception between two partial writes would leave
+        # the stream out of step
+        blocked = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
         try:
             while view:
                 view = view[os.write(self._calls, view) :]
         except BrokenPipeError:  # the child ended early: close() raises with its error
             self.close()
             raise RuntimeError(f"MCAP writer process for {self.path} ended early") from None
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
 
 
 def _close_inherited(keep: set[int]) -> None:
