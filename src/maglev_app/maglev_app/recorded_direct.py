@@ -153,14 +153,5 @@ def _close_bag(recorder: LockstepRecorder, result: ClockResult) -> str | None:
     """Write the stop record (unless the writer failed already) and close the bag; the
     recording's error if there is one.
     """
-    err = None
-    if not (result.error or "").startswith("recording failed"):
-        try:
-            recorder.finish(result.completed_steps - 1, result.as_dict())
-        except (OSError, RuntimeError) as exc:
-            err = str(exc)
-    try:
-        recorder.close()
-    except (OSError, RuntimeError) as exc:
-        err = err or f"closing the bag: {exc}"
-    return err
+    failed = result.error if (result.error or "").startswith("recording failed") else None
+    return recorder.end(result.completed_steps - 1, result.as_dict(), failed)[1]

@@ -37,11 +37,8 @@ from maglev_runtime.bus.router import DEFAULT_ROUTER, RouterHandle, ensure_route
 from maglev_runtime.clock import COMPLETED, FAILED, INTERRUPTED, UNSTABLE, SimClock
 from maglev_runtime.executor import Executor
 from maglev_runtime.recording.lockstep_recorder import LockstepRecorder
-from maglev_runtime.recording.mcap_writer import McapRunWriter
-from maglev_runtime.recording.writer_process import McapWriterProcess, open_run_writer
-
-#: what records a run: in this process or in a child process
-RunWriter = McapRunWriter | McapWriterProcess
+from maglev_runtime.recording.mcap_writer import RunWriter
+from maglev_runtime.recording.writer_process import open_run_writer
 
 NODE_NAME = "sim_clock"
 
@@ -182,16 +179,9 @@ class SimClockNode:
         res = self.clock.result
         if self.recorder is None:
             return res.as_dict()
-        err, problems = self.clock.recording_error, []
-        if err is None:
-            try:
-                problems = self.recorder.finish(res.completed_steps - 1, res.as_dict())
-            except (OSError, RuntimeError) as exc:
-                err = str(exc)
-        try:
-            self.close()
-        except (OSError, RuntimeError) as exc:
-            err = err or f"closing the bag: {exc}"
+        problems, err = self.recorder.end(
+            res.completed_steps - 1, res.as_dict(), self.clock.recording_error
+        )
         if err is not None:
             problems = [f"recording failed: {err}"]
             if res.status in (COMPLETED, UNSTABLE):

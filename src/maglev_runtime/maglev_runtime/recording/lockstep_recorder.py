@@ -14,7 +14,7 @@ from maglev_interfaces.lockstep import (
 )
 from maglev_interfaces.qos import QOS_CLOCK, QOS_LOCKSTEP
 from maglev_runtime.bus.base import Bus
-from maglev_runtime.recording.mcap_writer import McapRunWriter
+from maglev_runtime.recording.mcap_writer import RunWriter
 from maglev_runtime.recording.recorder import Recorder, stamp_ns_from_cdr
 
 
@@ -38,7 +38,7 @@ class LockstepRecorder(Recorder):
     def __init__(
         self,
         bus: Bus,
-        writer: McapRunWriter,
+        writer: RunWriter,
         step_topics: list[tuple[str, str]],
         other_topics: list[tuple[str, str]],
         h_ns: int,
@@ -146,6 +146,24 @@ class LockstepRecorder(Recorder):
             self._write_step(self.flushed + 1)
         self.write_s += time.perf_counter() - t0
         return self.flushed
+
+    def end(
+        self, completed: int, result: dict | None, failed: str | None = None
+    ) -> tuple[list[str], str | None]:
+        """:meth:`finish` (unless the writer failed already: ``failed``) and close the file;
+        returns (the problems found, the recording's error or None).
+        """
+        err, problems = failed, []
+        if err is None:
+            try:
+                problems = self.finish(completed, result)
+            except (OSError, RuntimeError) as exc:
+                err = str(exc)
+        try:
+            self.close()
+        except (OSError, RuntimeError) as exc:
+            err = err or f"closing the bag: {exc}"
+        return problems, err
 
     def finish(self, completed: int, result: dict | None = None) -> list[str]:
         """Write what is left of the steps up to ``completed`` (even if incomplete), drop later

@@ -206,7 +206,37 @@ def claim_output(path: Path, overwrite: bool, metadata_yaml: bool) -> io.Buffere
     return open(path, "wb" if overwrite else "xb")
 
 
-class McapRunWriter:
+class RunWriter:
+    """What records a run (the recorders' interface): :class:`McapRunWriter` in this process,
+    ``writer_process.McapWriterProcess`` in a child.  Subclasses implement ``add_topic``,
+    ``has_topic``, ``write_many``, ``flush``, ``close`` and ``closed``.
+    """
+
+    def write(
+        self,
+        topic: str,
+        msg_type: str,
+        cdr: bytes,
+        log_time_ns: int,
+        publish_time_ns: int | None = None,
+    ) -> None:
+        """Append one CDR message (encapsulation header included) at sim time ``log_time_ns``."""
+        self.write_many(((topic, msg_type, cdr, log_time_ns, publish_time_ns),))
+
+    def write_many(self, items) -> None:  # pragma: no cover - the subclasses' own
+        raise NotImplementedError
+
+    def close(self) -> None:  # pragma: no cover - the subclasses' own
+        raise NotImplementedError
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class McapRunWriter(RunWriter):
     """Write one run to a rosbag2-compatible MCAP file.
 
     Parameters
@@ -328,17 +358,6 @@ class McapRunWriter:
         return topic in self._topics
 
     # ------------------------------------------------------------------ hot path
-    def write(
-        self,
-        topic: str,
-        msg_type: str,
-        cdr: bytes,
-        log_time_ns: int,
-        publish_time_ns: int | None = None,
-    ) -> None:
-        """Append one CDR message (encapsulation header included) at sim time ``log_time_ns``."""
-        self.write_many(((topic, msg_type, cdr, log_time_ns, publish_time_ns),))
-
     def write_many(self, items) -> None:
         """Append messages ``(topic, msg_type, cdr, log_time_ns, publish_time_ns or None)`` in
         order.
@@ -489,12 +508,6 @@ class McapRunWriter:
     def _check_open(self) -> None:
         if self._closed:
             raise RuntimeError(f"MCAP writer for {self.path} is closed")
-
-    def __enter__(self) -> "McapRunWriter":
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
     def __del__(self) -> None:  # last resort, e.g. an owner that forgot close()
         try:

@@ -15,7 +15,7 @@ from typing import Any, Iterable
 
 from maglev_interfaces.msgs import TYPESTORE
 from maglev_runtime.bus.base import Bus, QoS
-from maglev_runtime.recording.mcap_writer import McapRunWriter, default_qos
+from maglev_runtime.recording.mcap_writer import RunWriter, default_qos
 
 _STAMP_TYPES = ("std_msgs/msg/Header", "builtin_interfaces/msg/Time")
 _LE = struct.Struct("<iI")
@@ -64,7 +64,7 @@ class Recorder:
     def __init__(
         self,
         bus: Bus,
-        writer: McapRunWriter,
+        writer: RunWriter,
         topics: Iterable[tuple[str, str]] | None = None,
         qos: dict[str, QoS] | None = None,
         node_name: str = "maglev_recorder",

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import fcntl
 import gc
+import inspect
 import os
 import pickle
 import signal
@@ -35,7 +36,12 @@ from pathlib import Path
 from typing import Any, Callable
 
 from maglev_runtime.bus.base import QoS
-from maglev_runtime.recording.mcap_writer import McapRunWriter, check_options, claim_output
+from maglev_runtime.recording.mcap_writer import (
+    McapRunWriter,
+    RunWriter,
+    check_options,
+    claim_output,
+)
 
 _HEAD = 4  # frame header: little-endian body length
 _STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
@@ -46,8 +52,9 @@ _F_SETPIPE_SZ = getattr(fcntl, "F_SETPIPE_SZ", 1031)
 PIPE_BYTES = 1 << 20
 
 
-class McapWriterProcess:
-    """:class:`McapRunWriter` (same parameters) writing in a forked child process.
+class McapWriterProcess(RunWriter):
+    """:class:`McapRunWriter` (same parameters, keyword options after ``metadata``) writing in a
+    forked child process.
 
     ``add_topic`` and ``has_topic`` are answered here (a different type on a known topic raises
     ``ValueError`` at once, as in the writer); ``add_topic`` returns nothing.  Options and the
@@ -55,29 +62,16 @@ class McapWriterProcess:
     """
 
     def __init__(
-        self,
-        path: str | os.PathLike,
-        metadata: dict[str, Any] | None = None,
-        chunk_size: int = 1 << 20,
-        compression: str = "none",
-        max_chunk_age_s: float | None = 1.0,
-        overwrite: bool = False,
-        metadata_yaml: bool = False,
-        recording: dict[str, Any] | None = None,
+        self, path: str | os.PathLike, metadata: dict[str, Any] | None = None, **options: Any
     ) -> None:
-        check_options(chunk_size, compression, max_chunk_age_s)
-        self.path = Path(path)
-        claim_output(self.path, overwrite, metadata_yaml).close()
-        kwargs = dict(
-            path=self.path,
-            metadata=metadata,
-            chunk_size=chunk_size,
-            compression=compression,
-            max_chunk_age_s=max_chunk_age_s,
-            overwrite=True,  # claimed above
-            metadata_yaml=metadata_yaml,
-            recording=recording,
-        )
+        # McapRunWriter's parameters with its defaults: one signature for both writers
+        bound = inspect.signature(McapRunWriter).bind(path, metadata, **options)
+        bound.apply_defaults()
+        kwargs = dict(bound.arguments)
+        check_options(kwargs["chunk_size"], kwargs["compression"], kwargs["max_chunk_age_s"])
+        self.path = kwargs["path"] = Path(path)
+        claim_output(self.path, kwargs["overwrite"], kwargs["metadata_yaml"]).close()
+        kwargs["overwrite"] = True  # claimed above
         self._types: dict[str, str] = {}
         self._closed = False
         calls_r, self._calls = os.pipe()
@@ -123,17 +117,6 @@ class McapWriterProcess:
     def has_topic(self, topic: str) -> bool:
         return topic in self._types
 
-    def write(
-        self,
-        topic: str,
-        msg_type: str,
-        cdr: bytes,
-        log_time_ns: int,
-        publish_time_ns: int | None = None,
-    ) -> None:
-        """Append one message (see :meth:`McapRunWriter.write`)."""
-        self.write_many(((topic, msg_type, cdr, log_time_ns, publish_time_ns),))
-
     def write_many(self, items) -> None:
         """Append messages in order, one frame for the batch (see
         :meth:`McapRunWriter.write_many`).
@@ -173,12 +156,6 @@ class McapWriterProcess:
             raise RuntimeError(
                 f"MCAP writer process for {self.path} failed ({how}): {err or 'no message'}"
             )
-
-    def __enter__(self) -> "McapWriterProcess":
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
     def __del__(self) -> None:  # last resort, e.g. an owner that forgot close()
         try:
@@ -271,9 +248,7 @@ def _serve(calls: int, status: int, kwargs: dict[str, Any]) -> int:
         return 1
 
 
-def open_run_writer(
-    path: str | os.PathLike, process: bool = True, **kwargs: Any
-) -> McapRunWriter | McapWriterProcess:
+def open_run_writer(path: str | os.PathLike, process: bool = True, **kwargs: Any) -> RunWriter:
     """The run's writer for ``path`` (:class:`McapRunWriter` parameters in ``kwargs``): in a
     child process if ``process`` and no other thread runs in this one (fork is safe then),
     else in this process.
