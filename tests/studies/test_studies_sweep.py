@@ -224,8 +224,7 @@ def test_a_sweep_lets_the_runs_write_their_bags_in_their_thread_when_cores_are_b
     monkeypatch.setattr(S.os, "cpu_count", lambda: 4)
 
     def cmd(mode, jobs, record=False):
-        sw = S._Sweep(tmp_path, mode, jobs, "python", lambda m: None, 1)
-        sw.record = record
+        sw = S._Sweep(tmp_path, mode, jobs, "python", lambda m: None, 1, record)
         return sw._command(tmp_path / "r")
 
     assert "--bag-writer" not in cmd("single", 2)

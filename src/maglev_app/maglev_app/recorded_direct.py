@@ -20,7 +20,7 @@ from maglev_cosim.bringup import RunModels
 from maglev_cosim.plan import CONTROLLER, GUIDEWAY, VEHICLE, PhaseSpec
 from maglev_cosim.scheduler import RunResult, StepRecord, run_single
 from maglev_interfaces import topics as T
-from maglev_nodes.record_plan import RECORD_ALL, SUMMARY_TOPICS, RecordPlan
+from maglev_nodes.record_plan import RECORD_ALL, RecordPlan
 from maglev_nodes.signals import BEFORE_PHASE, TopicLayout, encoder
 from maglev_nodes.sim_clock_node import open_recorder, open_writer
 from maglev_runtime.bus.inproc import InprocBus
@@ -45,37 +45,33 @@ class RecordingFailed(RuntimeError):
 
 class _StepEncoder:
     """Wraps the phases of a direct run so that each also encodes its node's topics into
-    :attr:`step` (topic -> CDR) as the node publishes them: those ``plan`` records at step k.
+    :attr:`step` (topic -> CDR) as the node publishes them: those ``recorder`` records at step k.
     """
 
-    def __init__(self, models: RunModels, plan: RecordPlan) -> None:
+    def __init__(self, models: RunModels, recorder: LockstepRecorder) -> None:
         shape = models.shape
         self.h_ns = shape.h_ns
-        recorded = {name for name, _ in plan.step_topics(shape)}
         table = T.run_topics(shape.n_groups, shape.magnet_model)
-        self.table = [t for t in table if t.name in recorded]
+        self.table = [t for t in table if t.name in recorder.step_topics]
         layout = TopicLayout(models)
         self.codecs = {t.name: layout.codec(t.name) for t in self.table}
         self.types = {t.name: t.msg_type for t in self.table}
-        self.every = plan.every
-        self.every_step = set(SUMMARY_TOPICS)
+        self.recorder = recorder
         self.step: dict[str, bytes] = {}
 
     def wrap(self, spec: PhaseSpec, i: int, role: Any, fn: Callable) -> Callable:
         node = _NODE_OF[spec.role](i)
         topics = [t.name for t in self.table if t.publisher == node and t.phase == spec.key]
-        before = [t for t in topics if t in BEFORE_PHASE]
-        after = [t for t in topics if t not in BEFORE_PHASE]
-        codecs, step, h_ns, every = self.codecs, self.step, self.h_ns, self.every
         if not topics:
             return fn
-        sparse = [t for t in topics if t not in self.every_step]  # recorded every N-th step
+        before = [t for t in topics if t in BEFORE_PHASE]
+        after = [t for t in topics if t not in BEFORE_PHASE]
+        codecs, step, h_ns, records = self.codecs, self.step, self.h_ns, self.recorder.records
 
         def encode(topics: list[str], k: int, ins: dict, outs: dict) -> None:
             for topic in topics:
-                if every > 1 and k % every and topic in sparse:
-                    continue
-                step[topic] = codecs[topic].encode(k * h_ns, *encoder(topic)(role, ins, outs))
+                if records(topic, k):
+                    step[topic] = codecs[topic].encode(k * h_ns, *encoder(topic)(role, ins, outs))
 
         def run(k: int, ins: dict) -> dict:
             encode(before, k, ins, {})
@@ -103,9 +99,9 @@ def run_direct_recorded(
     by a child process.
     """
     sc, shape = models.scenario, models.shape
-    enc = _StepEncoder(models, plan)
     writer = open_writer(sc, mcap, shape, overwrite, plan, process=record_process)
     recorder = open_recorder(InprocBus(), writer, shape, plan)
+    enc = _StepEncoder(models, recorder)
     done = [0]
     t0 = time.perf_counter()
 
@@ -123,6 +119,7 @@ def run_direct_recorded(
             raise Interrupted(sig)
 
     result = ClockResult(FAILED, 0, shape.n_steps, None, 0.0)
+    recording_error = None  # the writer's, once it failed: no stop record is written then
     try:
         res = run_single(sc, on_step=on_step, models=models, wrap=enc.wrap)
         result.status = COMPLETED if res.steps_done == shape.n_steps else UNSTABLE
@@ -134,6 +131,7 @@ def run_direct_recorded(
         )
         raise
     except RecordingFailed as exc:
+        recording_error = str(exc)
         result.error = f"recording failed: {exc}"
         raise
     except BaseException as exc:  # a bug or Ctrl-C in library use: the bag says so
@@ -143,15 +141,7 @@ def run_direct_recorded(
         result.completed_steps = done[0]
         result.wall_time_s = time.perf_counter() - t0
         result.stopped_unix_ns = time.time_ns()
-        err = _close_bag(recorder, result)
+        _, err = recorder.end(result.completed_steps - 1, result.as_dict(), recording_error)
     if err is not None:
         raise RecordingFailed(err)
     return res
-
-
-def _close_bag(recorder: LockstepRecorder, result: ClockResult) -> str | None:
-    """Write the stop record (unless the writer failed already) and close the bag; the
-    recording's error if there is one.
-    """
-    failed = result.error if (result.error or "").startswith("recording failed") else None
-    return recorder.end(result.completed_steps - 1, result.as_dict(), failed)[1]

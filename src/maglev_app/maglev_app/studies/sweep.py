@@ -382,8 +382,17 @@ class _Sweep:
     """The runs of one sweep in flight: start, reap, report."""
 
     def __init__(
-        self, out: Path, mode: str, jobs: int, python: str, say: Callable[[str], None], n_all: int
+        self,
+        out: Path,
+        mode: str,
+        jobs: int,
+        python: str,
+        say: Callable[[str], None],
+        n_all: int,
+        record: bool = False,
     ):
+        #: direct runs also record their bag (``maglev run --record``)
+        self.record = record
         self.out, self.mode, self.jobs, self.python, self.say, self.n_all = (
             out,
             mode,
@@ -403,8 +412,6 @@ class _Sweep:
         )  # each run is one process: no oversubscription of the cores
         self.env.setdefault("OPENBLAS_NUM_THREADS", "1")
         self.idle: list[_Worker] = []
-        #: direct runs also record their bag (``maglev run --record``)
-        self.record = False
 
     def _command(self, d: Path) -> list[str]:
         # a run's bag is written by a child process where a core is idle; with every core busy
@@ -431,11 +438,11 @@ class _Sweep:
         log = self.out / "logs" / f"{s.name}.log"
         log.parent.mkdir(exist_ok=True)
         log.write_text("")
-        w = self._worker()
-        if not w.send(self._command(d), log):  # it died while idle
+        w, cmd = self._worker(), self._command(d)
+        if not w.send(cmd, log):  # it died while idle
             w.close()
             w = self._worker()
-            w.send(self._command(d), log)
+            w.send(cmd, log)
         self.running.append(_Running(s, w, time.monotonic(), log))
         self.say(f"[start] {s.name} ({s.scenario.get('duration_s')} s sim) pid {w.proc.pid}")
 
@@ -532,8 +539,7 @@ def run_sweep(
     jobs = _checked_jobs(mode, jobs, record)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    sw = _Sweep(out, mode, jobs, python, progress or (lambda _m: None), len(specs))
-    sw.record = record
+    sw = _Sweep(out, mode, jobs, python, progress or (lambda _m: None), len(specs), record)
     todo, skipped = [], []
     for s in specs:
         done = finished_summary(out / s.name, mode, record)

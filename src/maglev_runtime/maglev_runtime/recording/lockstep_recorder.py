@@ -80,7 +80,7 @@ class LockstepRecorder(Recorder):
             else:
                 self._other.setdefault(k, []).append((topic, msg_type, bytes(data)))
             return
-        if k % self.every and topic not in self._every_step:
+        if not self.records(topic, k):
             # a decimated step's other topics: dropped (its step may be written already)
             self.decimated += 1
             return
@@ -92,6 +92,10 @@ class LockstepRecorder(Recorder):
             self.duplicates.append(f"second message on {topic} for step {k}")
             return
         box[topic] = bytes(data)
+
+    def records(self, topic: str, k: int) -> bool:
+        """True if the per-step ``topic`` is recorded at step ``k`` (its topics, ``every``)."""
+        return topic in self._step_set and (k % self.every == 0 or topic in self._every_step)
 
     def _write_now(self, topic: str, msg_type: str, data: bytes) -> None:
         """Write a late message of a written step; in a bus callback, so a writer that failed is

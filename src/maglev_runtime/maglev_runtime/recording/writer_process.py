@@ -24,6 +24,7 @@ Native threads that idle in a pool (OpenBLAS) are left behind harmlessly.
 
 from __future__ import annotations
 
+import contextlib
 import fcntl
 import gc
 import inspect
@@ -33,7 +34,7 @@ import signal
 import threading
 import traceback
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
 
 from maglev_runtime.bus.base import QoS
 from maglev_runtime.recording.mcap_writer import (
@@ -81,9 +82,15 @@ class McapWriterProcess(RunWriter):
         except OSError:  # a lower system limit: the default capacity (64 KiB) still works
             pass
         # a Ctrl-C at the fork waits until the child ignores it (it is the parent's to act on)
-        blocked = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
-        try:
-            self.pid = os.fork()
+        with _stop_signals_held() as blocked:
+            try:
+                self.pid = os.fork()
+            except OSError:  # no fork (e.g. out of processes): nothing claimed stays behind
+                for fd in (calls_r, self._calls, self._status, status_w):
+                    os.close(fd)
+                self._closed = True
+                self.path.unlink(missing_ok=True)
+                raise
             if self.pid == 0:  # the child: never returns
                 code = 1
                 try:
@@ -97,14 +104,6 @@ class McapWriterProcess(RunWriter):
                     code = _serve(calls_r, status_w, kwargs)
                 finally:
                     os._exit(code)
-        except OSError:  # no fork (e.g. out of processes): nothing claimed stays behind
-            for fd in (calls_r, self._calls, self._status, status_w):
-                os.close(fd)
-            self._closed = True
-            self.path.unlink(missing_ok=True)
-            raise
-        finally:
-            signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
         os.close(calls_r)
         os.close(status_w)
 
@@ -143,11 +142,8 @@ class McapWriterProcess(RunWriter):
             return
         self._closed = True
         os.close(self._calls)  # EOF: the child writes what is left and closes the file
-        blocked = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
-        try:  # a Ctrl-C must not leave the child's error unread and the child a zombie
+        with _stop_signals_held():  # a Ctrl-C must not leave the child's error unread (a zombie)
             _, status = os.waitpid(self.pid, 0)
-        finally:
-            signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
         code = os.waitstatus_to_exitcode(status)
         with os.fdopen(self._status, "rb") as f:
             err = f.read().decode(errors="replace").strip()
@@ -176,15 +172,23 @@ class McapWriterProcess(RunWriter):
         view = memoryview(len(body).to_bytes(_HEAD, "little") + body)
         # a frame goes out whole: a signal's exception between two partial writes would leave
         # the stream out of step
-        blocked = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
         try:
-            while view:
-                view = view[os.write(self._calls, view) :]
+            with _stop_signals_held():
+                while view:
+                    view = view[os.write(self._calls, view) :]
         except BrokenPipeError:  # the child ended early: close() raises with its error
             self.close()
             raise RuntimeError(f"MCAP writer process for {self.path} ended early") from None
-        finally:
-            signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
+
+
+@contextlib.contextmanager
+def _stop_signals_held() -> Iterator[set]:
+    """SIGINT/SIGTERM held (delivered at the end) for the block; yields the previous mask."""
+    blocked = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
+    try:
+        yield blocked
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
 
 
 def _close_inherited(keep: set[int]) -> None:
