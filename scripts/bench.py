@@ -296,6 +296,37 @@ def sweep_rate(quick: bool) -> dict:
     return out
 
 
+def observer_cost(quick: bool) -> dict:
+    """A processes run watched by a slow and a stuck third-party subscriber against the same run
+    unwatched (docs/runtime.md, "Observers never hold a run back"): ``pairs`` alternating pairs
+    of 1 s runs (``--quick``: one of 0.3 s), the RTF ratio watched / unwatched of each pair.
+    """
+    dur, pairs = (0.3, 1) if quick else (1.0, 3)
+    rows = []
+    for _ in range(pairs):
+        got = {}
+        for name, obs in (("unwatched", []), ("watched", ["slow", "stuck"])):
+            spec = {"mode": "processes", "duration_s": dur, "observers": obs}
+            got[name] = run_child(["launch", json.dumps(spec)], 900)
+        rows.append(
+            {
+                "rtf_unwatched": got["unwatched"].get("rtf"),
+                "rtf_watched": got["watched"].get("rtf"),
+                "statuses": [got["unwatched"].get("status"), got["watched"].get("status")],
+            }
+        )
+    ratios = [
+        r["rtf_watched"] / r["rtf_unwatched"]
+        for r in rows
+        if r["rtf_watched"] and r["rtf_unwatched"]
+    ]
+    return {
+        "duration_s": dur,
+        "pairs": rows,
+        "ratio_median": float(np.median(ratios)) if ratios else None,
+    }
+
+
 # ----------------------------------------------------------------------------- bus runs
 def launch_run(
     mode: str,
@@ -303,29 +334,49 @@ def launch_run(
     groups: str = "per-section",
     layout: str = "per-node",
     record_process: bool = True,
+    observers: tuple[str, ...] = (),
 ) -> dict:
+    """One run of the reference scenario at 600 km/h; ``observers``: behaviours of third-party
+    subscribers (``tests/runtime/observer_proc.py``: slow, stuck) watching a processes run.
+    """
     from maglev_app import launch
     from maglev_cosim.scenario import Scenario
 
     if mode == "direct-record":
         return _direct_record_run(duration_s, groups)
     sc = Scenario(speed_kmh=SPEED_KMH, duration_s=duration_s, mode=mode, groups=groups)
-    with tempfile.TemporaryDirectory() as td:
-        t0 = time.perf_counter()
-        if mode == "single":
-            res = launch.run_single_nodes(
-                sc, Path(td), overwrite=True, record_process=record_process
-            )
-        else:
-            res = launch.run_processes(
-                sc,
-                Path(td),
-                router=f"tcp/127.0.0.1:{free_port()}",
-                overwrite=True,
-                layout=layout,
-            )
-        total = time.perf_counter() - t0
-        recorded = _recorded_messages(res.mcap)
+    router = f"tcp/127.0.0.1:{free_port()}"
+    watchers = [
+        subprocess.Popen(
+            [
+                sys.executable,
+                str(REPO / "tests/runtime/observer_proc.py"),
+                "--router",
+                router,
+                "--behaviour",
+                b,
+            ],
+            stdout=subprocess.DEVNULL,
+        )  # fmt: skip
+        for b in observers
+    ]
+    try:
+        with tempfile.TemporaryDirectory() as td:
+            t0 = time.perf_counter()
+            if mode == "single":
+                res = launch.run_single_nodes(
+                    sc, Path(td), overwrite=True, record_process=record_process
+                )
+            else:
+                res = launch.run_processes(
+                    sc, Path(td), router=router, overwrite=True, layout=layout
+                )
+            total = time.perf_counter() - t0
+            recorded = _recorded_messages(res.mcap)
+    finally:
+        for w in watchers:
+            w.kill()
+            w.wait()
     sim = res.completed_steps * res.h_s
     return {
         "status": res.status,
@@ -671,6 +722,7 @@ def run_bench(quick: bool, out: Path) -> dict:
     )
     res["magnet_models"] = _attempt("magnet models", magnet_model_cost, quick)
     res["sweep"] = _attempt("sweep", sweep_rate, quick)
+    res["observers"] = _attempt("observers", observer_cost, quick)
     res["speed_probe_after_ms"] = speed_probe_ms()
     res["bench_wall_s"] = time.perf_counter() - t_start
     out.mkdir(parents=True, exist_ok=True)
@@ -1247,6 +1299,33 @@ def _md_sweep(sw: dict) -> list[str]:
     return L
 
 
+def _md_observers(ob: dict) -> list[str]:
+    if not ob.get("pairs"):
+        return ["", "## Observers", "", f"not measured: {_status(ob)}"]
+    L = [
+        "",
+        f"## Observers: a processes run watched by a slow and a stuck subscriber "
+        f"({ob['duration_s']:g} s runs, alternating pairs)",
+        "",
+        "| pair | RTF unwatched | RTF watched | watched / unwatched | statuses |",
+        "|---|---|---|---|---|",
+    ]
+    for i, p in enumerate(ob["pairs"], start=1):
+        ratio = p["rtf_watched"] / p["rtf_unwatched"] if p["rtf_watched"] else None
+        L.append(
+            f"| {i} | {_fmt(p['rtf_unwatched'], 3)} | {_fmt(p['rtf_watched'], 3)} | "
+            f"{_fmt(ratio)} | {', '.join(map(str, p['statuses']))} |"
+        )
+    L.append(
+        f"\nMedian ratio {_fmt(ob['ratio_median'])}. The slow subscriber sleeps 20 ms per message "
+        "on every data topic, the stuck one never reads (docs/runtime.md); before the design of "
+        'docs/runtime.md, "Observers never hold a run back", the same pair slowed a run ~5× '
+        "(ratio ~0.2) or stalled it. tests/runtime/test_runtime_observers.py checks the data "
+        "and a gross stall bound; the ratio is measured here."
+    )
+    return L
+
+
 def _md_magnet_models(r: dict) -> list[str]:
     mm = r.get("magnet_models") or {}
     if "ratio_vehicle" not in mm:
@@ -1286,6 +1365,7 @@ def render_markdown(r: dict) -> str:
         + _md_baseline(r)
         + _md_magnet_models(r)
         + _md_sweep(r.get("sweep") or {})
+        + _md_observers(r.get("observers") or {})
     )
     L += ["", f"Benchmark wall time: {r['bench_wall_s']:.0f} s.", ""]
     L += ["", "## Targets: where they stand and what limits them", ""] + _limits(r)
@@ -1507,6 +1587,7 @@ def child_main(kind: str, spec_json: str) -> int:
             spec.get("groups", "per-section"),
             spec.get("layout", "per-node"),
             spec.get("record_process", True),
+            tuple(spec.get("observers", ())),
         )
         out["peak_rss_mb"] = maxrss_mb()
     else:

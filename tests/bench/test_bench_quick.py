@@ -36,6 +36,7 @@ def test_bench_quick_writes_results(tmp_path):
         "magnet_models",
         "handover",
         "sweep",
+        "observers",
         "targets",
     ):
         assert key in res, key
@@ -49,6 +50,7 @@ def test_bench_quick_writes_results(tmp_path):
         "mode_composed",
     } <= set(res["reference"])
     assert res["sweep"]["single"]["statuses"] == ["completed"], res["sweep"]
+    assert res["observers"]["pairs"][0]["statuses"] == ["completed"] * 2, res["observers"]
     ho = res["handover"]
     assert ho["alone_compute_us"] > 0 and ho["blocking"]["step_us"] > 0, ho
     # the direct scheduler must run (the bus runs may fail and are then reported, not raised)

@@ -2,11 +2,15 @@
 
 Two third-party ROS 2 Zenoh subscribers (``observer_proc.py``, zenoh-python alone, on the
 rmw_zenoh data keys with subscription tokens) watch a distributed run at 600 km/h: one sleeps
-20 ms per message on every data topic, one subscribes and never reads.  The run completes, at
-the real-time factor of an unwatched run measured right before it (within the noise of this
-shared 2-core machine), its bag is complete and its data byte-identical to the unwatched run's;
-the slow observer received data, in order.  (Before: all reliable publishers BLOCKed on the
-observers, the run slowed ~5x or stalled; the 6 s measurement is in docs/runtime.md.)
+20 ms per message on every data topic, one subscribes and never reads.  The run completes, its
+bag is complete and its data byte-identical to the unwatched run's; the slow observer received
+data, in order; and the run was not held back (before: all reliable publishers BLOCKed on the
+observers, the run slowed ~5x or stalled; the 6 s measurement is in docs/runtime.md).
+
+That last check is a gross bound on the watched / unwatched RTF ratio (0.3; a blocked run sits
+near 0.2 or stalls), not a speed figure: on this shared 2-core machine the ratio of one pair
+varies from ~0.5 to ~1.1, so the ratio itself is measured in ``scripts/bench.py`` (alternating
+pairs, bench/README.md "Observers").
 """
 
 from __future__ import annotations
@@ -27,6 +31,8 @@ HERE = Path(__file__).resolve().parent
 DURATION_S = "1.0"
 #: topics whose payload holds wall-clock measurements (not simulation results)
 TIMING_TOPICS = {"/diagnostics", "/maglev/run_control"}
+#: watched / unwatched RTF below which the observers held the run back (blocked: ~0.2)
+STALL_RATIO = 0.3
 
 
 def _run(out: Path, observers: tuple[str, ...] = ()) -> tuple[dict, list[dict]]:
@@ -66,8 +72,7 @@ def _run(out: Path, observers: tuple[str, ...] = ()) -> tuple[dict, list[dict]]:
 
 def test_slow_and_stuck_observers_neither_slow_nor_stall_the_run(tmp_path):
     # a shared 2-core machine: the observers' own CPU and other jobs' load are the noise, so a
-    # pair (unwatched, then watched) whose ratio looks slow is measured once more; before, the
-    # same observers slowed the run ~5x or stalled it
+    # pair (unwatched, then watched) whose ratio looks blocked is measured once more
     for attempt in range(2):
         d = tmp_path / f"try{attempt}"
         base, _ = _run(d / "unwatched")
@@ -80,9 +85,11 @@ def test_slow_and_stuck_observers_neither_slow_nor_stall_the_run(tmp_path):
             f"observer {watched['real_time_factor']:.3f} (x{ratio:.2f}); observers: "
             f"{[(s['behaviour'], sum(s['received'].values())) for s in stats]}"
         )
-        if ratio > 0.6:
+        if ratio > STALL_RATIO:
             break
-    assert ratio > 0.6, f"watched RTF {watched['real_time_factor']} vs {base['real_time_factor']}"
+    assert ratio > STALL_RATIO, (
+        f"watched RTF {watched['real_time_factor']} vs {base['real_time_factor']}"
+    )
     slow = next(s for s in stats if s["behaviour"] == "slow")
     assert sum(slow["received"].values()) > 0 and all(slow["in_order"].values())
     # the bag is complete and the data are the unwatched run's, byte for byte
