@@ -37,7 +37,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from .sample import Sample
+from .sample import Sample, step_post, step_pre
 
 #: relative tolerance of the primal feasibility test (per row, relative to 1 + |A V*|)
 PRIMAL_TOL = 1e-9
@@ -272,6 +272,74 @@ def compile_now() -> None:
     sample = (np.zeros((1, 3)), np.zeros(1), z.copy(), lo, hi, z, np.zeros(1, np.bool_))
     prev, new = tuple(BlockSolutions.empty(1, 2, 2)), tuple(BlockSolutions.empty(1, 2, 2))
     solve_blocks(np.zeros(1, np.int64), qps, sample, 2, prev, z.copy(), new)
+
+
+def compile_sample_now(
+    n: int, N: int, nc: int, pre: tuple, qps: tuple, pred: tuple, x: np.ndarray
+) -> None:
+    """Load (or compile) :func:`sample_step` for a group's plain tuples (``pre``: the
+    (FilterGains, OperatingPoint, SampleMaps, DelayPrediction) tuples); writes scratch only.
+    """
+    obs, op, maps, delay = pre
+    smp = tuple(Sample.empty(n, N, nc))
+    prev, new = tuple(BlockSolutions.empty(n, N, nc)), tuple(BlockSolutions.empty(n, N, nc))
+    s = np.array(op[0], float)
+    sample_step(s, s.copy(), np.array(op[1], float), x, obs, op, maps, delay, np.empty_like(x),
+                smp, qps, 1, prev, np.empty((n, N)), new, pred, np.empty_like(x),
+                np.empty(n))  # fmt: skip
+
+
+@njit(cache=True)
+def sample_step(
+    s_meas, a_meas, i_meas, x_prior, obs, op, maps, delay, x_filt, smp, qps, tries, prev, V, new,
+    pred, x_pred, u,
+):  # fmt: skip
+    """One controller sample in one call: :func:`maglev_control.sample.step_pre` (observer
+    correction, target, V*, bounds; arguments as there, ``x_prior`` its a-priori estimate),
+    then :func:`solve_sample`; returns what that returns.
+    """
+    step_pre(s_meas, a_meas, i_meas, x_prior, obs, op, maps, delay, x_filt, smp)
+    return solve_sample(qps, smp, tries, prev, V, new, op, pred, x_filt, delay, x_pred, u)
+
+
+@njit(cache=True)
+def solve_sample(qps, sample, tries, prev, V, new, op, pred, x_filt, delay, x_pred, u):
+    """The QP part and the end of one controller sample in one call (``qp_mode`` 'auto'):
+    V = V*, the blocks V* violates by :func:`solve_blocks`, and, if every block is then solved,
+    :func:`maglev_control.sample.step_post` with the first moves (u, x_pred written).
+
+    Arguments as :func:`solve_blocks` (``new`` need not be cleared: only its ``ok`` is reset,
+    and nothing reads a block of it that is not ok) and ``step_post``.  Returns (blocks V*
+    violates, blocks certified, done); not done: the caller solves the uncertified blocks
+    (``~feasible & ~new.ok``) and ends the sample itself.  With no block violated ``new`` is
+    not touched (the previous solutions stay the warm starts, as without this kernel).
+    """
+    smp = Sample(*sample)
+    n = V.shape[0]
+    for j in range(n):
+        for t in range(V.shape[1]):
+            V[j, t] = smp.V_star[j, t]
+    n_todo = 0
+    for j in range(n):
+        if not smp.feasible[j]:
+            n_todo += 1
+    n_cert = 0
+    if n_todo:
+        todo = np.empty(n_todo, np.int64)
+        a = 0
+        for j in range(n):
+            if not smp.feasible[j]:
+                todo[a] = j
+                a += 1
+        new[0][:] = False
+        n_cert = solve_blocks(todo, qps, sample, tries, prev, V, new)
+        if n_cert < n_todo:
+            return n_todo, n_cert, False
+    V0 = np.empty(n)
+    for j in range(n):
+        V0[j] = V[j, 0]
+    step_post(V0, smp.u_s, op, pred, x_filt, delay, x_pred, u)
+    return n_todo, n_cert, True
 
 
 @njit(cache=True)

@@ -400,6 +400,13 @@ class MPCGroup:
             ob.x_pred,
         )
         active_set.compile_now()
+        #: qp_mode 'auto' with active-set tries: the QP part of a sample is one compiled call
+        self._one_call = self.params.qp_mode == "auto" and self.params.active_set_tries > 0
+        if self._one_call:
+            pre = (self._gains_t, self._op_t, self._maps_t, self._delay_t)
+            active_set.compile_sample_now(
+                n, self.N, self.nc, pre, self._qps_t, self._pred_t, ob.x_pred
+            )
 
     def _block_solver(self, j: int):
         """OSQP problem of half magnet ``j``'s block (same settings as one joint problem)."""
@@ -475,13 +482,20 @@ class MPCGroup:
         t0 = time.perf_counter()
         if self.delay:
             self._set_queue(queued)
+        if self._one_call:
+            V, u = self._solve_sample(s_meas, a_meas, i_meas)
+            self.last_V = V
+            self.stats["steps"] += 1
+            self.stats["step_time_s"] += time.perf_counter() - t0
+            return u
         smp = self._sample(s_meas, a_meas, i_meas)
         if self.params.qp_mode == "auto" and smp.feasible.all():
             V = smp.V_star.copy()  # the sample's arrays are reused next step
             self.stats["unconstrained_steps"] += 1
+            u = self._apply(V[:, 0], smp.u_s)
         else:
             V = self._solve_qp(smp)
-        u = self._apply(V[:, 0], smp.u_s)
+            u = self._apply(V[:, 0], smp.u_s)
         self.last_V = V
         self.stats["steps"] += 1
         self.stats["step_time_s"] += time.perf_counter() - t0
@@ -502,6 +516,8 @@ class MPCGroup:
     def _forget_solutions(self) -> None:
         """Drop the previous step's block solutions (warm starts and active-set guesses)."""
         self._prev = BlockSolutions.empty(self.n, self.N, self.nc)
+        #: the buffer the next solved step writes its block solutions to (then swapped)
+        self._next = BlockSolutions.empty(self.n, self.N, self.nc)
 
     def _sample(self, s_meas, a_meas, i_meas) -> Sample:
         """Observer correction, target, LQR sequence V*, bounds of a sample (``sample.step_pre``).
@@ -559,6 +575,53 @@ class MPCGroup:
         s.update_settings(eps_abs=p.osqp_eps_abs, eps_rel=p.osqp_eps_rel)
         return res2 if res2.info.status_val in _OK_STATUSES and res2.x is not None else res
 
+    def _solve_sample(self, s_meas, a_meas, i_meas) -> tuple[np.ndarray, np.ndarray]:
+        """(V, u) of the sample: ``active_set.sample_step`` (the observer, V*, the active-set
+        solves, the observer update in one compiled call), OSQP for the blocks it leaves, as
+        :meth:`_sample` + :meth:`_solve_qp` + :meth:`_apply` would (the same numbers; qp_mode
+        'auto' only).  ``solve_time_s`` counts the compiled call of the samples that solved a QP
+        (their observer arithmetic included, ~2 us) and their OSQP solves.
+        """
+        st, new, ob, smp = self.stats, self._next, self.observer, self._scratch
+        s_meas = np.ascontiguousarray(s_meas, dtype=float)  # read only: no copy needed
+        i_meas = np.ascontiguousarray(i_meas, dtype=float)
+        a_meas = np.ascontiguousarray(a_meas, dtype=float) if ob.use_acceleration else s_meas
+        V, u = np.empty((self.n, self.N)), np.empty(self.n)
+        t0 = time.perf_counter()
+        n_todo, n_cert, done = active_set.sample_step(
+            s_meas, a_meas, i_meas, ob.x_pred, self._gains_t, self._op_t, self._maps_t,
+            self._delay_t, self._x_filt, self._scratch_t, self._qps_t,
+            self.params.active_set_tries, tuple(self._prev), V, tuple(new), self._pred_t,
+            self._x_pred, u,
+        )  # fmt: skip
+        ob.x_filt = self._x_filt
+        if not n_todo:
+            st["unconstrained_steps"] += 1
+            self.observer.x_pred = self._x_pred
+            return V, u
+        st["active_set_solves"] += n_cert
+        failed, worst_status, status_txt = 0, None, "solved"
+        if not done:
+            todo = np.flatnonzero(~smp.feasible & ~new.ok)
+            failed, worst_status, status_txt = self._osqp_blocks(todo, smp, V, new)
+        self._qp_done(time.perf_counter() - t0, failed, worst_status, status_txt)
+        self._prev, self._next = new, self._prev
+        if done:
+            self.observer.x_pred = self._x_pred
+        else:
+            u = self._apply(V[:, 0], smp.u_s)
+        return V, u
+
+    def _qp_done(self, solve_s: float, failed: int, worst_status, status_txt: str) -> None:
+        """The statistics of one solved QP step."""
+        st = self.stats
+        st["solve_time_s"] += solve_s
+        st["qp_solves"] += 1
+        st["last_status"] = worst_status if worst_status is not None else status_txt
+        if failed:
+            st["failures"] += 1
+            st["fallback_moves"] += failed
+
     def _solve_qp(self, smp: Sample) -> np.ndarray:
         """Solve the blocks that need it; a failed block gets its (saturated) LQR sequence."""
         auto = self.params.qp_mode == "auto"
@@ -582,12 +645,7 @@ class MPCGroup:
             if n_cert:
                 todo = todo[~new.ok[todo]]
         failed, worst_status, status_txt = self._osqp_blocks(todo, smp, V, new)
-        st["solve_time_s"] += time.perf_counter() - t0
-        st["qp_solves"] += 1
-        st["last_status"] = worst_status if worst_status is not None else status_txt
-        if failed:
-            st["failures"] += 1
-            st["fallback_moves"] += failed
+        self._qp_done(time.perf_counter() - t0, failed, worst_status, status_txt)
         self._prev = new
         return V
 

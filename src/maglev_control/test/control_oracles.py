@@ -30,6 +30,11 @@ def target(g: MPCGroup, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 class NumpyMPC(MPCGroup):
     """:class:`MPCGroup` with the per-sample arithmetic before and after the QP in numpy."""
 
+    def _setup_kernels(self) -> None:
+        super()._setup_kernels()
+        # the QP and step_post in one compiled call would bypass the numpy _apply
+        self._one_call = False
+
     def _sample(self, s_meas, a_meas, i_meas) -> Sample:
         gains, op, ob = self.filter_gains, self.operating_point, self.observer
         y = np.empty((self.n, 3 if gains.use_acceleration else 2))

@@ -151,3 +151,28 @@ def test_compiled_step_equals_numpy_step(delay):
     assert np.isclose(np.abs(out[False][0]).max(), U_MAX)  # bounds were active
     assert du < 1e-9 and dx < 1e-12
     assert out[True][2]["active_set_solves"] == out[False][2]["active_set_solves"] > 0
+
+
+@pytest.mark.parametrize("tries", [1, 50])
+def test_one_compiled_call_equals_the_step_by_step_sample(tries):
+    """The QP part of a sample in one compiled call (``active_set.solve_sample``) = the same
+    sample step by step (``_solve_qp`` + ``_apply``), bit for bit, with the voltage bound active;
+    with one try per block most blocks are left to OSQP after the compiled call.
+    """
+    out = {}
+    for one_call in (True, False):
+        p = MPCParams.from_yaml(active_set_tries=tries)
+        g = MPCGroup(p, linear_model(n=4), S_NOM)
+        assert g._one_call
+        g._one_call = one_call
+        pl = PointMassMagnets(n=4)
+        pl.set_rest(S_NOM + np.array([2e-3, -1.5e-3, 1e-3, 0.2e-3]))
+        g.reset(pl.gap(), pl.current())
+        r = simulate(g, pl, 200, p.Ts_s)
+        out[one_call] = (r["u"], g.observer.x_pred.copy(), g.last_V.copy(), dict(g.stats))
+    (u1, x1, V1, st1), (u0, x0, V0, st0) = out[True], out[False]
+    assert np.isclose(np.abs(u0).max(), U_MAX)  # bounds were active
+    assert np.array_equal(u1, u0) and np.array_equal(x1, x0) and np.array_equal(V1, V0)
+    for key in ("qp_solves", "active_set_solves", "block_solves", "unconstrained_steps"):
+        assert st1[key] == st0[key], key
+    assert st1["active_set_solves"] > 0 and (tries > 1 or st1["block_solves"] > 0), st1

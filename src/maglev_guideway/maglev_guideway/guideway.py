@@ -294,7 +294,15 @@ class Guideway:
         """Nodal [w, phi] of every node of every ring slot, shape (n_beams, n_nodes, 2) [m,
         rad].
         """
-        return np.einsum("njk,bk->bnj", self.beam.mode_nodes, self.q)
+        return self._nodal(self.q)
+
+    def _nodal(self, q: np.ndarray) -> np.ndarray:
+        """ψ q at every node, (n_beams, n_nodes, 2), from modal coordinates ``q`` (n_beams,
+        n_modes): one matrix product (an einsum costs ~3x as much on the step's hot path).
+        """
+        modes = self.beam.mode_nodes  # (n_nodes, 2, n_modes)
+        flat = modes.reshape(-1, modes.shape[2])
+        return (q @ flat.T).reshape(q.shape[0], modes.shape[0], 2)
 
     def nodal_state(self) -> np.ndarray:
         """Nodal [w, phi, dw/dt, dphi/dt] of every node of every ring slot, shape (n_beams,
@@ -303,11 +311,7 @@ class Guideway:
         Units [m, rad, m/s, rad/s]; what the vehicle side needs to interpolate
         deflection and rate at its own points with eq. (2)-(3).
         """
-        modes = self.beam.mode_nodes
-        return np.concatenate(
-            [np.einsum("njk,bk->bnj", modes, self.q), np.einsum("njk,bk->bnj", modes, self.qd)],
-            axis=2,
-        )
+        return np.concatenate([self._nodal(self.q), self._nodal(self.qd)], axis=2)
 
     def nodal_loads(self, x: np.ndarray, F: np.ndarray) -> np.ndarray:
         """Equivalent nodal forces/torques per ring slot, eq. (4)-(5).

@@ -119,7 +119,7 @@ class GuidewaySubsystem:
         x1 = x0 + forces.speed_m_s * self.h
         if not self.rigid:
             F = np.asarray(forces.force_n, dtype=float)
-            x_rear = float(np.min(x1))
+            x_rear = float(x1.min())
             if self.rigid_before is not None and x0.min() < self.rigid_before:
                 # a force entering the first beam during the step starts at its support,
                 # where every mode shape is zero: clipping x0 there is exact for the modal load

@@ -107,6 +107,8 @@ class VehicleSubsystem:
         self.u_prev = np.array(eq["voltage_v"], dtype=float)
         self.u_eq = self.u_prev.copy()
         self.k = 0
+        #: the car bodies' heave DOFs (the comfort signal's indices, every output)
+        self._heave_dofs = mech.carbody_heave_dofs()
         self._loads = self._section_load_vectors(section_loads)
         self._rail_k = None  # (w, wdot) at the force points at t_k, from the last output()
         self._init_force_points()
@@ -197,13 +199,13 @@ class VehicleSubsystem:
             np.empty(n_hm) if u_current is not None else np.empty(0),
         )
         i_max, mech, mag, fine = self._kernel_model
-        u_cur = np.empty(0) if u_current is None else np.array(u_current, float)
-        kernels.rhs(
+        u_cur = np.empty(0) if u_current is None else np.ascontiguousarray(u_current, float)
+        kernels.rhs(  # reads its inputs only: no copies of arrays that are C float64 already
             np.concatenate((q, qd)),
-            np.array(phi, float),
-            np.array(u, float),
-            np.array(w_fap, float),
-            np.array(wdot_fap, float),
+            np.ascontiguousarray(phi, float),
+            np.ascontiguousarray(u, float),
+            np.ascontiguousarray(w_fap, float),
+            np.ascontiguousarray(wdot_fap, float),
             self._acc_ext(t),
             u_cur,
             i_max,
@@ -305,7 +307,7 @@ class VehicleSubsystem:
             qd=self.qd.copy(),
             flux=self.phi.copy(),
             qdd=qdd,
-            carbody_acc_m_s2=qdd[mech.carbody_heave_dofs()],
+            carbody_acc_m_s2=qdd[self._heave_dofs],
             x_force_m=xf + self.force_x_m if self.fine else x_fap,
             force_point_n=F_points,
             gap_force_m=s_points,
