@@ -17,7 +17,7 @@ from mcap.reader import SeekingReader
 from test_recording_writer import H_NS, write_run
 
 from maglev_interfaces.msgs import CLOCK, JOINT_STATE, clock, serialize
-from maglev_runtime.recording import McapRunWriter, read_run
+from maglev_runtime.recording import McapRunWriter, read_run, writer_process
 from maglev_runtime.recording.writer_process import McapWriterProcess, open_run_writer
 
 
@@ -32,10 +32,15 @@ def _summary(path):
     return channels, schemas, s.statistics.message_count, dict(s.statistics.channel_message_counts)
 
 
-def test_same_file_content_as_the_in_process_writer(tmp_path):
+@pytest.mark.parametrize("ring_bytes", [None, 4096])
+def test_same_file_content_as_the_in_process_writer(tmp_path, monkeypatch, ring_bytes):
     """Same calls, same bag: every message's bytes and times, channels with their QoS and type
-    hash, schemas, statistics (wall-clock fields of the metadata aside).
+    hash, schemas, statistics (wall-clock fields of the metadata aside).  With a 4 KiB ring the
+    frames wrap around it ~100 times, the run waits for the child's credits, and the JointState
+    frames (more than a quarter of the ring) go through the pipe, between the ring's frames.
     """
+    if ring_bytes is not None:
+        monkeypatch.setattr(writer_process, "RING_BYTES", ring_bytes)
     a, b = tmp_path / "a" / "run.mcap", tmp_path / "b" / "run.mcap"
     for p, cls in ((a, McapRunWriter), (b, McapWriterProcess)):
         write_run(p, 700, writer=cls, compression="zstd", max_chunk_age_s=None, metadata_yaml=True)

@@ -5,14 +5,24 @@ Python and took ~20 % of a ``--mode single`` run's wall time, all on the thread 
 drives the lock-step (py-spy, reference scenario).  :class:`McapWriterProcess` has the writer
 interface the recorders use (``add_topic``, ``has_topic``, ``write``, ``write_many``, ``flush``,
 ``close``); it forks a child that owns a :class:`McapRunWriter` and sends it every call as one
-pickled frame through a pipe, so the run's thread pays one ``pickle`` and one ``write`` per
-recorded step and the file is written on the other core.  The child runs the same calls in
-the same order: the file holds the same messages as an in-process writer's.
+pickled frame, so the run's thread pays one ``pickle`` and one copy per recorded step and the
+file is written on the other core.  The child runs the same calls in the same order: the file
+holds the same messages as an in-process writer's.
+
+The frames go through a ring in shared memory (:class:`_Ring`), not through the pipe itself:
+a ~40 kB step written into a pipe cost the run's thread 35-110 us (the kernel's copy and the
+wake-up of the reader on the other core; a 16-byte write that wakes the reader alone cost
+~40 us on this VM), a copy into the ring ~3 us.  The pipes carry only control: the run's
+"bell" (how far the ring is written) every ``RING_BYTES / 8`` and at ``flush``, and the child's
+"credit" (how far it has read).  Both sides act on a position only once a pipe (a system call,
+so a memory barrier on any CPU) has carried it, except the child at the run's end: there the
+run's process is gone or has closed the pipe, so the ring's own header holds the last frame.
 
 Robustness: the child ignores SIGINT/SIGTERM (the run stops in order and closes the writer);
-when the run's process dies, even by SIGKILL, the child reads the pipe to its end and closes
-the file with its summary, so nothing the run sent is lost.  :meth:`McapWriterProcess.close`
-waits for the file to be complete and raises if the child failed (e.g. the disk filled).
+when the run's process dies, even by SIGKILL, the child sees the pipe's end, writes every frame
+the ring holds and closes the file with its summary, so nothing the run sent is lost.
+:meth:`McapWriterProcess.close` waits for the file to be complete and raises if the child
+failed (e.g. the disk filled).
 
 Fork, not spawn: the child starts at once with what the run imported (a spawned interpreter
 needs ~0.35 s to import the writer, during which the pipe would fill and stall the run).  The
@@ -25,12 +35,13 @@ Native threads that idle in a pool (OpenBLAS) are left behind harmlessly.
 from __future__ import annotations
 
 import contextlib
-import fcntl
 import gc
 import inspect
+import mmap
 import os
 import pickle
 import signal
+import struct
 import threading
 import traceback
 from pathlib import Path
@@ -44,13 +55,17 @@ from maglev_runtime.recording.mcap_writer import (
     claim_output,
 )
 
-_HEAD = 4  # frame header: little-endian body length
 _STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
 #: the writer methods a frame may call
 _CALLS = ("add_topic", "write_many", "flush")
-_F_SETPIPE_SZ = getattr(fcntl, "F_SETPIPE_SZ", 1031)
-#: pipe capacity asked for [bytes] (Linux's default limit for a user): ~50 steps of a run
-PIPE_BYTES = 1 << 20
+#: shared ring for the frames [bytes]: ~200 steps of the reference run (touched pages only)
+RING_BYTES = 8 << 20
+_U32 = struct.Struct("<I")
+_U64 = struct.Struct("<Q")
+#: ring frame header: body length; _WRAP: the rest of the ring is unused, go on at its start
+_WRAP = 0xFFFFFFFF
+#: control messages run -> child: bell (ring written up to a position), inline frame
+_BELL, _INLINE = b"B", b"F"
 
 
 class McapWriterProcess(RunWriter):
@@ -75,19 +90,21 @@ class McapWriterProcess(RunWriter):
         kwargs["overwrite"] = True  # claimed above
         self._types: dict[str, str] = {}
         self._closed = False
+        self._ring = _Ring(RING_BYTES)
+        #: last bell at / the child has read up to (absolute ring positions)
+        self._bell_at = self._tail = 0
         calls_r, self._calls = os.pipe()
+        self._credits, credits_w = os.pipe()
         self._status, status_w = os.pipe()
-        try:
-            fcntl.fcntl(self._calls, _F_SETPIPE_SZ, PIPE_BYTES)
-        except OSError:  # a lower system limit: the default capacity (64 KiB) still works
-            pass
+        os.set_blocking(credits_w, False)  # the child never waits for the run to read a credit
         # a Ctrl-C at the fork waits until the child ignores it (it is the parent's to act on)
         with _stop_signals_held() as blocked:
             try:
                 self.pid = os.fork()
             except OSError:  # no fork (e.g. out of processes): nothing claimed stays behind
-                for fd in (calls_r, self._calls, self._status, status_w):
+                for fd in (calls_r, self._calls, self._credits, credits_w, self._status, status_w):
                     os.close(fd)
+                self._ring.close()
                 self._closed = True
                 self.path.unlink(missing_ok=True)
                 raise
@@ -100,12 +117,12 @@ class McapWriterProcess(RunWriter):
                     for s in _STOP_SIGNALS:  # the run stops in order and closes the pipe
                         signal.signal(s, signal.SIG_IGN)
                     signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
-                    _close_inherited(keep={0, 1, 2, calls_r, status_w})
-                    code = _serve(calls_r, status_w, kwargs)
+                    _close_inherited(keep={0, 1, 2, calls_r, credits_w, status_w})
+                    code = _serve(self._ring, calls_r, credits_w, status_w, kwargs)
                 finally:
                     os._exit(code)
-        os.close(calls_r)
-        os.close(status_w)
+        for fd in (calls_r, credits_w, status_w):
+            os.close(fd)
 
     # ------------------------------------------------------------------ the writer interface
     def add_topic(self, topic: str, msg_type: str, qos: QoS | None = None) -> None:
@@ -121,8 +138,10 @@ class McapWriterProcess(RunWriter):
         :meth:`McapRunWriter.write_many`).
         """
         items = list(items)
+        types = self._types
         for topic, msg_type, *_ in items:
-            self._check_type(topic, msg_type)
+            if types.get(topic) != msg_type:
+                self._check_type(topic, msg_type)
         self._send("write_many", items)
 
     def flush(self) -> None:
@@ -144,6 +163,8 @@ class McapWriterProcess(RunWriter):
         os.close(self._calls)  # EOF: the child writes what is left and closes the file
         with _stop_signals_held():  # a Ctrl-C must not leave the child's error unread (a zombie)
             _, status = os.waitpid(self.pid, 0)
+        os.close(self._credits)
+        self._ring.close()
         code = os.waitstatus_to_exitcode(status)
         with os.fdopen(self._status, "rb") as f:
             err = f.read().decode(errors="replace").strip()
@@ -169,16 +190,106 @@ class McapWriterProcess(RunWriter):
         if self._closed:
             raise RuntimeError(f"MCAP writer for {self.path} is closed")
         body = pickle.dumps((call, args), protocol=pickle.HIGHEST_PROTOCOL)
-        view = memoryview(len(body).to_bytes(_HEAD, "little") + body)
-        # a frame goes out whole: a signal's exception between two partial writes would leave
-        # the stream out of step
+        ring = self._ring
         try:
-            with _stop_signals_held():
-                while view:
-                    view = view[os.write(self._calls, view) :]
+            if len(body) > ring.size // 4:  # a frame too big for the ring: in the pipe
+                self._bell()  # after what the ring holds
+                # a frame goes out whole: a signal's exception between two partial writes would
+                # leave the pipe out of step
+                with _stop_signals_held():
+                    _write_all(self._calls, _INLINE + _U32.pack(len(body)) + body)
+                return
+            # no signal mask here (two system calls, ~20 us per frame in a run): the ring's
+            # header is the only record of its position, written last, so a signal's exception
+            # at any point leaves the frame either not sent or sent whole
+            while ring.written() + ring.extent(ring.written(), len(body)) - self._tail > ring.size:
+                self._wait_for_credit()
+            head = ring.put(ring.written(), body)
+            if call == "flush" or head - self._bell_at >= ring.size // 8:
+                self._bell()
         except BrokenPipeError:  # the child ended early: close() raises with its error
             self.close()
             raise RuntimeError(f"MCAP writer process for {self.path} ended early") from None
+
+    def _bell(self, again: bool = False) -> None:
+        """Tell the child how far the ring is written (``again``: even if it was told so)."""
+        head = self._ring.written()
+        if again or self._bell_at < head:
+            # 9 bytes: one atomic pipe write; a bell repeated after a signal's exception is
+            # harmless (the child has read up to there and credits it once more)
+            os.write(self._calls, _BELL + _U64.pack(head))
+            self._bell_at = head
+
+    def _wait_for_credit(self) -> None:
+        """Block until the child reports that it has read further (the ring is full)."""
+        self._bell(again=True)  # a credit lost to a signal's exception is asked for again
+        got = os.read(self._credits, 8 * 1024)  # whole 8-byte credits: atomic pipe writes
+        if not got:
+            raise BrokenPipeError
+        self._tail = _U64.unpack_from(got, len(got) - 8)[0]
+
+
+class _Ring:
+    """Frames in anonymous shared memory (the forked child inherits the mapping).
+
+    Positions are absolute byte counts.  A frame is a 4-byte length and its body and never
+    straddles the ring's end (a ``_WRAP`` length, or fewer than 4 bytes left, skips to the
+    start).  The header's first 8 bytes hold the run's last written position, written after
+    the frame: the run's record of its position, which the child reads only after the run's end
+    (see the module's docstring).
+    """
+
+    HEADER = 64
+
+    def __init__(self, size: int) -> None:
+        self.size = size
+        self.mem = mmap.mmap(-1, self.HEADER + size)
+
+    def extent(self, head: int, n: int) -> int:
+        """Bytes a frame of ``n`` body bytes takes from position ``head`` (skip included)."""
+        rest = self.size - head % self.size
+        return 4 + n + (rest if rest < 4 + n else 0)
+
+    def put(self, head: int, body: bytes) -> int:
+        """Write ``body`` as the frame at ``head``; returns the position after it."""
+        pos, n, mem = head % self.size, len(body), self.mem
+        if self.size - pos < 4 + n:
+            if self.size - pos >= 4:
+                _U32.pack_into(mem, self.HEADER + pos, _WRAP)
+            head, pos = head + self.size - pos, 0
+        at = self.HEADER + pos
+        _U32.pack_into(mem, at, n)
+        mem[at + 4 : at + 4 + n] = body
+        head += 4 + n
+        _U64.pack_into(mem, 0, head)
+        return head
+
+    def read(self, tail: int, end: int, run: Callable[[bytes], None]) -> int:
+        """``run(body)`` for every frame from position ``tail`` to ``end``; returns ``end``."""
+        mem, size = self.mem, self.size
+        while tail < end:
+            pos = tail % size
+            n = _U32.unpack_from(mem, self.HEADER + pos)[0] if size - pos >= 4 else _WRAP
+            if n == _WRAP:
+                tail += size - pos
+                continue
+            at = self.HEADER + pos + 4
+            run(mem[at : at + n])
+            tail += 4 + n
+        return tail
+
+    def written(self) -> int:
+        """The run's last written position (valid once the run has ended or closed its pipe)."""
+        return _U64.unpack_from(self.mem, 0)[0]
+
+    def close(self) -> None:
+        self.mem.close()
+
+
+def _write_all(fd: int, data: bytes) -> None:
+    view = memoryview(data)
+    while view:
+        view = view[os.write(fd, view) :]
 
 
 @contextlib.contextmanager
@@ -207,35 +318,52 @@ def _close_inherited(keep: set[int]) -> None:
                 pass
 
 
-def _read_exact(fd: int, n: int) -> bytes:
-    """``n`` bytes from ``fd``, or fewer at the end of the pipe."""
-    chunks, got = [], 0
-    while got < n:
-        b = os.read(fd, n - got)
-        if not b:
-            break
-        chunks.append(b)
-        got += len(b)
-    return b"".join(chunks)
+def _frame_runner(writer: McapRunWriter) -> Callable[[bytes], None]:
+    def run(body: bytes) -> None:
+        call, args = pickle.loads(body)
+        if call not in _CALLS:
+            raise ValueError(f"writer call {call!r}; allowed: {list(_CALLS)}")
+        getattr(writer, call)(*args)
+
+    return run
 
 
-def _serve(calls: int, status: int, kwargs: dict[str, Any]) -> int:
-    """The child: run the frames read from ``calls`` on a writer until the pipe's end; returns
-    the exit code, with the error written to ``status`` (its traceback to stderr).
+def _serve_calls(ring: _Ring, calls: int, credits: int, writer: McapRunWriter) -> None:
+    """Run the frames of the ring (up to each bell; to its last frame at the pipe's end) and
+    the inline frames, in the order sent; report each bell's position as a credit.
+    """
+    tail, buf, run = 0, bytearray(), _frame_runner(writer)
+    while data := os.read(calls, 1 << 16):
+        buf += data
+        while buf:
+            if buf[:1] == _BELL and len(buf) >= 9:
+                end = _U64.unpack_from(buf, 1)[0]
+                del buf[:9]
+                tail = ring.read(tail, end, run)
+                try:
+                    os.write(credits, _U64.pack(tail))
+                except BlockingIOError:  # unread credits: a newer one follows the next bell
+                    pass
+            elif buf[:1] == _INLINE and len(buf) >= 5 + _U32.unpack_from(buf, 1)[0]:
+                n = _U32.unpack_from(buf, 1)[0]
+                run(bytes(buf[5 : 5 + n]))
+                del buf[: 5 + n]
+            elif buf[:1] in (_BELL, _INLINE):
+                break  # the rest of the message is still in the pipe
+            else:
+                raise ValueError(f"writer control byte {bytes(buf[:1])!r}")
+    # the run has ended or closed the pipe (an inline frame cut short: it died mid-write)
+    ring.read(tail, ring.written(), run)
+
+
+def _serve(ring: _Ring, calls: int, credits: int, status: int, kwargs: dict[str, Any]) -> int:
+    """The child: run the frames sent on a writer until the pipe's end; returns the exit code,
+    with the error written to ``status`` (its traceback to stderr).
     """
     writer = None
     try:
         writer = McapRunWriter(**kwargs)
-        while True:
-            head = _read_exact(calls, _HEAD)
-            n = int.from_bytes(head, "little") if len(head) == _HEAD else -1
-            body = _read_exact(calls, n) if n > 0 else b""
-            if len(body) != n:  # the pipe's end, or a frame cut short: its writer died mid-write
-                break
-            call, args = pickle.loads(body)
-            if call not in _CALLS:
-                raise ValueError(f"writer call {call!r}; allowed: {list(_CALLS)}")
-            getattr(writer, call)(*args)
+        _serve_calls(ring, calls, credits, writer)
         writer.close()
         return 0
     except BaseException as exc:  # noqa: BLE001 - reported to the run through the status pipe
