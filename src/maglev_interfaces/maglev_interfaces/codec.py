@@ -5,6 +5,11 @@ bytes differ only in the stamp and the numbers.  The encoder serialises a templa
 with rosbags and then only patches stamp and arrays; the decoder checks that everything
 but stamp and numbers equals the template byte for byte (names, frame_id, lengths) and
 reads the arrays with numpy.  Both are tested bit-for-bit against rosbags.
+
+A decoded message's arrays are read-only views of the CDR bytes (no copy), and the codec
+remembers the last bytes object it decoded: the in-process bus hands one object to every
+subscriber of a topic (three controllers read each measurement), so a codec shared by the nodes
+of a process (:func:`maglev_interfaces.topics.codec`) decodes it once.
 """
 
 from __future__ import annotations
@@ -47,6 +52,8 @@ class JointStateCodec:
                 raise ValueError(f"unknown JointState field {f!r}")
         self.names = list(names)
         self.fields = tuple(f for f in FIELDS if f in fields)
+        #: (bytes, its message) of the last decode
+        self._last: tuple[bytes, DecodedJointState] | None = None
         self.n = len(self.names)
         # sentinel values locate the arrays without re-implementing CDR alignment rules
         arrays = {f: np.zeros(self.n) if f in self.fields else None for f in FIELDS}
@@ -111,20 +118,27 @@ class JointStateCodec:
         return all(data[o : o + 4] == fx[o : o + 4] for o in self.count_offsets.values())
 
     def decode(self, data: bytes) -> DecodedJointState:
-        """Stamp and arrays; raises ValueError when the message does not have this layout."""
+        """Stamp and arrays (read-only views of ``data``); raises ValueError when the message does
+        not have this layout.  The bytes object decoded last gives the same message again.
+        """
+        last = self._last
+        if last is not None and last[0] is data:
+            return last[1]
         if not self.matches(data):
             raise ValueError(
                 "JointState does not match the topic contract (names, frame_id or lengths)"
             )
         sec, nsec = _STAMP.unpack_from(data, 4)
         empty = np.zeros(0)
+        empty.flags.writeable = False
         out = {}
         for f in FIELDS:
             if f in self.fields:
-                o = self.offsets[f]
-                out[f] = np.frombuffer(data, dtype="<f8", count=self.n, offset=o).copy()
+                out[f] = np.frombuffer(data, dtype="<f8", count=self.n, offset=self.offsets[f])
             else:
                 out[f] = empty
-        return DecodedJointState(
+        msg = DecodedJointState(
             sec * 1_000_000_000 + nsec, self.names, out["position"], out["velocity"], out["effort"]
         )
+        self._last = (data, msg)
+        return msg

@@ -16,6 +16,7 @@ Every data message carries the sim time t_k = k h of its step in ``header.stamp`
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 from typing import Any, Callable
@@ -116,12 +117,20 @@ def all_finite(*arrays: np.ndarray) -> bool:
     return math.isfinite(np.add.reduce(a, axis=None)) or bool(np.isfinite(a).all())
 
 
+@functools.lru_cache(maxsize=1024)
 def check_finite(topic: str, fields: tuple[str, ...]) -> Callable[[Any, int], None]:
     """Validator: the given fields of a decoded JointState are finite (names and lengths are
     already guaranteed by the topic's codec); raises ContractViolation naming the element.
+
+    One validator per topic and fields in a process, which remembers the last message it
+    passed: a decoded message is immutable (read-only arrays) and the nodes of a process share
+    one (``JointStateCodec.decode``), so it is checked once, not once per subscriber.
     """
+    passed: list[Any] = [None]
 
     def validate(msg: Any, k: int) -> None:
+        if msg is passed[0]:
+            return
         for f in fields:
             arr = getattr(msg, f)
             if not all_finite(arr):
@@ -129,5 +138,6 @@ def check_finite(topic: str, fields: tuple[str, ...]) -> Callable[[Any, int], No
                 raise ContractViolation(
                     f"{topic} for step {k}: '{f}'[{bad}] = {arr[bad]} is not finite"
                 )
+        passed[0] = msg
 
     return validate

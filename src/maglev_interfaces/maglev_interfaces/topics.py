@@ -8,6 +8,7 @@ table below says what position/velocity/effort carry on each topic (SI units).
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass
 
 from maglev_interfaces import msgs
@@ -265,9 +266,16 @@ VOLTAGE_FIELDS = ("position",)
 
 
 def codec(topic: str, names: list[str]) -> JointStateCodec:
-    """The fixed-layout JointState codec of a data topic."""
+    """The fixed-layout JointState codec of a data topic: one instance per layout and process,
+    shared by its nodes (so a message the in-process bus delivers to several is decoded once).
+    """
     fields = VOLTAGE_FIELDS if topic.startswith("/control/") else FIELDS[topic]
-    return JointStateCodec(names, fields)
+    return _shared_codec(tuple(names), fields)
+
+
+@functools.lru_cache(maxsize=1024)
+def _shared_codec(names: tuple[str, ...], fields: tuple[str, ...]) -> JointStateCodec:
+    return JointStateCodec(list(names), fields)
 
 
 # ---------------------------------------------------------------------- names

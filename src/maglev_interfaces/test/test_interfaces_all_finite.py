@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from maglev_interfaces.lockstep import all_finite
+from maglev_interfaces.codec import JointStateCodec
+from maglev_interfaces.lockstep import ContractViolation, all_finite, check_finite
 
 
 # the overflowing sums warn (numpy's RuntimeWarning); that is the case under test
@@ -16,3 +17,20 @@ def test_all_finite_exact():
     assert not all_finite(np.array([1.0, np.nan]))
     assert not all_finite(np.zeros(2), np.array([np.inf, -np.inf]))  # the sum is nan
     assert not all_finite(np.array([1e308, 1e308, np.inf]))
+
+
+def test_check_finite_is_one_validator_per_topic_that_checks_a_message_once():
+    """Shared by a process's subscribers of a topic; a decoded message (immutable) passed once
+    is not checked again; every new message is, and a non-finite one is named.
+    """
+    v = check_finite("/t", ("position",))
+    assert check_finite("/t", ("position",)) is v
+    c = JointStateCodec(["a", "b"], ("position",))
+    good = c.decode(c.encode(0, np.array([1.0, 2.0])))
+    v(good, 0)
+    v(good, 0)
+    bad = c.decode(c.encode(1, np.array([1.0, np.nan])))
+    with pytest.raises(ContractViolation, match=r"'position'\[1\] = nan"):
+        v(bad, 1)
+    with pytest.raises(ContractViolation):  # a failed message is never remembered as passed
+        v(bad, 1)

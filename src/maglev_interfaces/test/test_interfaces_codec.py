@@ -43,3 +43,25 @@ def test_fast_jointstate_codec_is_rosbags_cdr_and_rejects_other_layouts(names, f
         data = o.encode(t, *[np.ones(o.n) for _ in o.fields])
         with pytest.raises(ValueError, match="topic contract"):
             c.decode(data)
+
+
+def test_one_bytes_object_is_decoded_once_into_read_only_arrays():
+    """The in-process bus hands one bytes object to every subscriber: the shared codec of a
+    layout (topics.codec) decodes it once; its arrays are read-only views, so no subscriber can
+    change another's input; equal bytes in another object are decoded anew.
+    """
+    from maglev_interfaces import topics as T
+
+    names = ["a", "b", "c"]
+    c = T.codec(T.T_GAP_GMU, names)
+    assert T.codec(T.T_GAP_GMU, list(names)) is c  # one instance per layout and process
+    data = c.encode(7_000_000, np.array([1.0, 2.0, 3.0]), np.array([4.0, 5.0, 6.0]))
+    first = c.decode(data)
+    assert c.decode(data) is first
+    again = c.decode(bytes(bytearray(data)))
+    assert again is not first and np.array_equal(again.position, first.position)
+    for a in (first.position, first.velocity, first.effort):
+        assert not a.flags.writeable
+        with pytest.raises(ValueError, match="read-only"):
+            a[...] = 0.0
+    np.testing.assert_array_equal(first.velocity, [4.0, 5.0, 6.0])

@@ -174,3 +174,29 @@ def test_sigkill_of_the_run_loses_nothing_it_sent(tmp_path):
     assert run.complete
     assert len(run["/clock"]) == len(run["/air_gaps"]) == 3000
     assert _summary(p)[2] == 6000
+
+
+def test_a_run_that_dies_after_its_bell_loses_nothing(tmp_path):
+    """The child's side alone: the run rang the bell and died before reading the credit (the
+    credit pipe is broken): the child still writes every frame, those after the bell (read from
+    the ring's header at the pipe's end) included.
+    """
+    import pickle
+
+    ring = writer_process._Ring(1 << 16)
+    calls_r, calls_w = os.pipe()
+    credits_r, credits_w = os.pipe()
+    os.close(credits_r)  # the run is gone: a credit is a broken pipe
+    head = 0
+    for k in range(40):
+        t = k * H_NS
+        frame = ("write_many", ([("/clock", CLOCK, serialize(clock(t), CLOCK), t, None)],))
+        head = ring.put(head, pickle.dumps(frame))
+        if k == 24:
+            os.write(calls_w, writer_process._BELL + writer_process._U64.pack(head))
+    os.close(calls_w)
+    p = tmp_path / "run.mcap"
+    w = McapRunWriter(p)
+    writer_process._serve_calls(ring, calls_r, credits_w, w)
+    w.close()
+    assert [t for t in read_run(p)["/clock"].times] == [k * H_NS for k in range(40)]

@@ -332,7 +332,7 @@ def _serve_calls(ring: _Ring, calls: int, credits: int, writer: McapRunWriter) -
     """Run the frames of the ring (up to each bell; to its last frame at the pipe's end) and
     the inline frames, in the order sent; report each bell's position as a credit.
     """
-    tail, buf, run = 0, bytearray(), _frame_runner(writer)
+    tail, buf, run, run_alive = 0, bytearray(), _frame_runner(writer), True
     while data := os.read(calls, 1 << 16):
         buf += data
         while buf:
@@ -341,9 +341,12 @@ def _serve_calls(ring: _Ring, calls: int, credits: int, writer: McapRunWriter) -
                 del buf[:9]
                 tail = ring.read(tail, end, run)
                 try:
-                    os.write(credits, _U64.pack(tail))
+                    if run_alive:
+                        os.write(credits, _U64.pack(tail))
                 except BlockingIOError:  # unread credits: a newer one follows the next bell
                     pass
+                except BrokenPipeError:  # the run died after its bell: write what it sent
+                    run_alive = False
             elif buf[:1] == _INLINE and len(buf) >= 5 + _U32.unpack_from(buf, 1)[0]:
                 n = _U32.unpack_from(buf, 1)[0]
                 run(bytes(buf[5 : 5 + n]))
@@ -367,7 +370,10 @@ def _serve(ring: _Ring, calls: int, credits: int, status: int, kwargs: dict[str,
         writer.close()
         return 0
     except BaseException as exc:  # noqa: BLE001 - reported to the run through the status pipe
-        os.write(status, "".join(traceback.format_exception_only(exc)).encode())
+        try:
+            os.write(status, "".join(traceback.format_exception_only(exc)).encode())
+        except OSError:  # the run is gone: the file is still closed below
+            pass
         try:
             traceback.print_exc()
         except Exception:  # noqa: BLE001 - a stderr that is gone (closed as inherited)
