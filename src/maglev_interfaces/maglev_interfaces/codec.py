@@ -100,7 +100,7 @@ class JointStateCodec:
             if a.shape != (self.n,):
                 raise ValueError(f"{f}: expected shape ({self.n},), got {a.shape}")
             o = self.offsets[f]
-            buf[o : o + 8 * self.n] = a.tobytes()
+            buf[o : o + 8 * self.n] = memoryview(a).cast("B")  # no intermediate bytes
         return bytes(buf)
 
     def matches(self, data: bytes) -> bool:

@@ -131,13 +131,14 @@ def check_finite(topic: str, fields: tuple[str, ...]) -> Callable[[Any, int], No
     def validate(msg: Any, k: int) -> None:
         if msg is passed[0]:
             return
-        for f in fields:
-            arr = getattr(msg, f)
-            if not all_finite(arr):
-                bad = int(np.flatnonzero(~np.isfinite(arr))[0])
-                raise ContractViolation(
-                    f"{topic} for step {k}: '{f}'[{bad}] = {arr[bad]} is not finite"
-                )
+        if not all_finite(*[getattr(msg, f) for f in fields]):  # one reduction per message
+            for f in fields:
+                arr = getattr(msg, f)
+                if not all_finite(arr):
+                    bad = int(np.flatnonzero(~np.isfinite(arr))[0])
+                    raise ContractViolation(
+                        f"{topic} for step {k}: '{f}'[{bad}] = {arr[bad]} is not finite"
+                    )
         passed[0] = msg
 
     return validate
