@@ -289,8 +289,12 @@ def run_direct(sc: Scenario, out: Path, models: bringup.RunModels | None = None)
 
 
 def _save_series(res, out: Path) -> None:
-    """``out/timeseries.npz``: the direct run's per-step series."""
-    np.savez_compressed(
+    """``out/timeseries.npz``: the direct run's per-step series.
+
+    Not compressed: float series compress by ~15 % (3.9 -> 3.35 MB for 2 s at 600 km/h) at
+    0.13 s, a quarter of such a direct run's own time; writing them takes 5 ms.
+    """
+    np.savez(
         out / "timeseries.npz",
         **{k: v for k, v in res.series.items() if isinstance(v, np.ndarray)},
     )

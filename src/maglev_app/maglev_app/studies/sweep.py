@@ -446,6 +446,16 @@ class _Sweep:
         self.running.append(_Running(s, w, time.monotonic(), log))
         self.say(f"[start] {s.name} ({s.scenario.get('duration_s')} s sim) pid {w.proc.pid}")
 
+    def wait(self, timeout_s: float) -> None:
+        """Until a running run's worker says something (a run ended), at most ``timeout_s``
+        (a fixed sleep here cost each run ~half of it, measured with 0.2 s).
+        """
+        outs = [r.worker.proc.stdout for r in self.running]
+        if outs:
+            select.select(outs, [], [], timeout_s)
+        else:
+            time.sleep(timeout_s)
+
     def reap(self, queued: int) -> None:
         """Collect every finished run's outcome."""
         for r in list(self.running):
@@ -555,7 +565,7 @@ def run_sweep(
         while queue or sw.running:
             while queue and len(sw.running) < jobs:
                 sw.start(queue.pop(0))
-            time.sleep(poll_s)
+            sw.wait(poll_s)
             sw.reap(len(queue))
     except BaseException:  # Ctrl-C or an error of the sweep itself: stop the runs in order
         sw.stop_all()
