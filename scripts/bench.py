@@ -26,6 +26,7 @@ import math
 import os
 import platform
 import resource
+import signal
 import socket
 import subprocess
 import sys
@@ -313,6 +314,8 @@ def observer_cost(quick: bool) -> dict:
                 "rtf_unwatched": got["unwatched"].get("rtf"),
                 "rtf_watched": got["watched"].get("rtf"),
                 "statuses": [got["unwatched"].get("status"), got["watched"].get("status")],
+                # the slow observer's received samples (it drops the rest): it really watched
+                "received": {o["behaviour"]: o["received"] for o in got["watched"]["observers"]},
             }
         )
     ratios = [
@@ -356,10 +359,12 @@ def launch_run(
                 "--behaviour",
                 b,
             ],
-            stdout=subprocess.DEVNULL,
+            stdout=subprocess.PIPE,
+            text=True,
         )  # fmt: skip
         for b in observers
     ]
+    watched: list[dict] = []
     try:
         with tempfile.TemporaryDirectory() as td:
             t0 = time.perf_counter()
@@ -374,9 +379,21 @@ def launch_run(
             total = time.perf_counter() - t0
             recorded = _recorded_messages(res.mcap)
     finally:
-        for w in watchers:
-            w.kill()
-            w.wait()
+        for w in watchers:  # SIGTERM: each prints what it received, per topic
+            w.send_signal(signal.SIGTERM)
+            try:
+                out, _ = w.communicate(timeout=30)
+            except subprocess.TimeoutExpired:
+                w.kill()
+                out, _ = w.communicate()
+            last = (out or "").strip().splitlines()[-1:] or ["{}"]
+            st = json.loads(last[0]) if last[0].startswith("{") else {}
+            watched.append(
+                {
+                    "behaviour": st.get("behaviour"),
+                    "received": sum(st.get("received", {}).values()),
+                }
+            )
     sim = res.completed_steps * res.h_s
     return {
         "status": res.status,
@@ -391,6 +408,7 @@ def launch_run(
         "counters": _jsonable(res.counters),
         "recorded_messages": recorded,
         "clock_cpu_s": (res.clock or {}).get("cpu_s"),
+        "observers": watched,
         "record_s": (res.clock or {}).get("record_s"),
     }
 
@@ -1307,14 +1325,16 @@ def _md_observers(ob: dict) -> list[str]:
         f"## Observers: a processes run watched by a slow and a stuck subscriber "
         f"({ob['duration_s']:g} s runs, alternating pairs)",
         "",
-        "| pair | RTF unwatched | RTF watched | watched / unwatched | statuses |",
-        "|---|---|---|---|---|",
+        "| pair | RTF unwatched | RTF watched | watched / unwatched | samples the slow observer "
+        "received | statuses |",
+        "|---|---|---|---|---|---|",
     ]
     for i, p in enumerate(ob["pairs"], start=1):
         ratio = p["rtf_watched"] / p["rtf_unwatched"] if p["rtf_watched"] else None
         L.append(
             f"| {i} | {_fmt(p['rtf_unwatched'], 3)} | {_fmt(p['rtf_watched'], 3)} | "
-            f"{_fmt(ratio)} | {', '.join(map(str, p['statuses']))} |"
+            f"{_fmt(ratio)} | {p.get('received', {}).get('slow', '–')} | "
+            f"{', '.join(map(str, p['statuses']))} |"
         )
     L.append(
         f"\nMedian ratio {_fmt(ob['ratio_median'])}. The slow subscriber sleeps 20 ms per message "

@@ -6,7 +6,9 @@ with rosbags and then only patches stamp and arrays; the decoder checks that eve
 but stamp and numbers equals the template byte for byte (names, frame_id, lengths) and
 reads the arrays with numpy.  Both are tested bit-for-bit against rosbags.
 
-A decoded message's arrays are read-only views of the CDR bytes (no copy), and the codec
+A decoded message's arrays are read-only views of the CDR bytes (no copy; not 8-byte aligned:
+CDR puts the doubles at 4 mod 8, so a consumer that needs a writable, aligned or compiled-kernel
+input copies it), and the codec
 remembers the last bytes object it decoded: the in-process bus hands one object to every
 subscriber of a topic (three controllers read each measurement), so a codec shared by the nodes
 of a process (:func:`maglev_interfaces.topics.codec`) decodes it once.
@@ -124,6 +126,8 @@ class JointStateCodec:
         last = self._last
         if last is not None and last[0] is data:
             return last[1]
+        if type(data) is not bytes:  # views of an immutable object only (a copy otherwise)
+            data = bytes(data)
         if not self.matches(data):
             raise ValueError(
                 "JointState does not match the topic contract (names, frame_id or lengths)"

@@ -65,3 +65,12 @@ def test_one_bytes_object_is_decoded_once_into_read_only_arrays():
         with pytest.raises(ValueError, match="read-only"):
             a[...] = 0.0
     np.testing.assert_array_equal(first.velocity, [4.0, 5.0, 6.0])
+
+
+def test_a_mutable_buffer_is_copied_before_decoding():
+    c = JointStateCodec(["a", "b"], ("position",))
+    buf = bytearray(c.encode(0, np.array([1.0, 2.0])))
+    d = c.decode(buf)
+    buf[-8:] = np.array([9.0]).tobytes()  # the caller reuses its buffer
+    np.testing.assert_array_equal(d.position, [1.0, 2.0])
+    assert not d.position.flags.writeable

@@ -200,3 +200,51 @@ def test_a_run_that_dies_after_its_bell_loses_nothing(tmp_path):
     writer_process._serve_calls(ring, calls_r, credits_w, w)
     w.close()
     assert [t for t in read_run(p)["/clock"].times] == [k * H_NS for k in range(40)]
+
+
+def test_an_inline_frame_split_across_pipe_reads_is_read_whole(tmp_path):
+    """A frame too big for the ring comes through the pipe and may arrive in pieces, even
+    inside its 5-byte header (the review's case): the child waits for the rest.
+    """
+    import pickle
+
+    ring = writer_process._Ring(1 << 16)
+    calls_r, calls_w = os.pipe()
+    credits_r, credits_w = os.pipe()
+    frame = ("write_many", ([("/clock", CLOCK, serialize(clock(H_NS), CLOCK), H_NS, None)],))
+    body = pickle.dumps(frame)
+    msg = writer_process._INLINE + writer_process._U32.pack(len(body)) + body
+
+    def send_in_pieces():
+        for piece in (msg[:3], msg[3:7], msg[7:]):
+            os.write(calls_w, piece)
+            time.sleep(0.05)
+        os.close(calls_w)
+
+    t = threading.Thread(target=send_in_pieces)
+    t.start()
+    p = tmp_path / "run.mcap"
+    w = McapRunWriter(p)
+    writer_process._serve_calls(ring, calls_r, credits_w, w)
+    t.join()
+    w.close()
+    for fd in (calls_r, credits_r, credits_w):
+        os.close(fd)
+    assert list(read_run(p)["/clock"].times) == [H_NS]
+
+
+def test_frames_reach_the_file_within_the_chunk_age_without_a_flush(tmp_path):
+    """Bells go out by volume (an eighth of the ring) and at least every half chunk age: a
+    slow run's steps reach the file as soon as with the in-process writer.
+    """
+    p = tmp_path / "run.mcap"
+    w = McapWriterProcess(p, max_chunk_age_s=0.1)
+    try:
+        for k in range(40):  # ~4 s of a slow run in 2 s
+            w.write("/clock", CLOCK, serialize(clock(k * H_NS), CLOCK), k * H_NS)
+            time.sleep(0.05)
+        time.sleep(0.3)
+        seen = len(read_run(p)["/clock"])  # the file as it is on disk, still open
+    finally:
+        w.close()
+    assert seen >= 30, seen

@@ -363,6 +363,30 @@ class _ZenohPublisher(Publisher):
             and e.type_hash == hash_
         )
 
+    def wait_for_subscribers(self, timeout_s: float, count: int = 1) -> bool:
+        """As :meth:`Publisher.wait_for_subscribers`; if a lossless (keep_all) subscription is
+        among them, also until Zenoh matches the lock-step copy's publisher (its own signal that
+        a sample will be routed), not only the subscription's token.  (A just-matched recorder
+        missed 22 and 2 of 100 samples in two loaded runs of test_recorder_over_zenoh; whether
+        the token can overtake the route was not reproduced in 60 further runs.)
+        """
+        deadline = time.monotonic() + timeout_s
+        if not super().wait_for_subscribers(timeout_s, count):
+            return False
+        topic = self.topic
+        lossless = any(
+            e.kind == wire.SUBSCRIPTION
+            and e.topic == topic
+            and e.qos is not None
+            and e.qos.history == "keep_all"
+            for e in self._bus._cached_tokens()
+        )
+        while lossless and not self._ls_pub.matching_status.matching:
+            if time.monotonic() > deadline:
+                return False
+            time.sleep(self._poll_s)
+        return True
+
     def destroy(self) -> None:
         """Withdraw the token and undeclare the Zenoh publisher; publishing afterwards raises."""
         if not self._closed:

@@ -40,9 +40,11 @@ import inspect
 import mmap
 import os
 import pickle
+import select
 import signal
 import struct
 import threading
+import time
 import traceback
 from pathlib import Path
 from typing import Any, Callable, Iterator
@@ -93,6 +95,11 @@ class McapWriterProcess(RunWriter):
         self._ring = _Ring(RING_BYTES)
         #: last bell at / the child has read up to (absolute ring positions)
         self._bell_at = self._tail = 0
+        # a bell at least every half chunk age too, so that the file lags the run by no more
+        # wall time than with the writer in the run's process (slow or decimated runs)
+        age = kwargs["max_chunk_age_s"]
+        self._bell_every_s = None if age is None else age / 2
+        self._bell_time = time.monotonic()
         calls_r, self._calls = os.pipe()
         self._credits, credits_w = os.pipe()
         self._status, status_w = os.pipe()
@@ -205,7 +212,14 @@ class McapWriterProcess(RunWriter):
             while ring.written() + ring.extent(ring.written(), len(body)) - self._tail > ring.size:
                 self._wait_for_credit()
             head = ring.put(ring.written(), body)
-            if call == "flush" or head - self._bell_at >= ring.size // 8:
+            if (
+                call == "flush"
+                or head - self._bell_at >= ring.size // 8
+                or (
+                    self._bell_every_s is not None
+                    and time.monotonic() - self._bell_time >= self._bell_every_s
+                )
+            ):
                 self._bell()
         except BrokenPipeError:  # the child ended early: close() raises with its error
             self.close()
@@ -218,12 +232,17 @@ class McapWriterProcess(RunWriter):
             # 9 bytes: one atomic pipe write; a bell repeated after a signal's exception is
             # harmless (the child has read up to there and credits it once more)
             os.write(self._calls, _BELL + _U64.pack(head))
-            self._bell_at = head
+            self._bell_at, self._bell_time = head, time.monotonic()
 
     def _wait_for_credit(self) -> None:
         """Block until the child reports that it has read further (the ring is full)."""
         self._bell(again=True)  # a credit lost to a signal's exception is asked for again
         got = os.read(self._credits, 8 * 1024)  # whole 8-byte credits: atomic pipe writes
+        while got and select.select([self._credits], [], [], 0)[0]:  # to the newest
+            more = os.read(self._credits, 8 * 1024)
+            if not more:
+                break
+            got = more
         if not got:
             raise BrokenPipeError
         self._tail = _U64.unpack_from(got, len(got) - 8)[0]
@@ -347,7 +366,11 @@ def _serve_calls(ring: _Ring, calls: int, credits: int, writer: McapRunWriter) -
                     pass
                 except BrokenPipeError:  # the run died after its bell: write what it sent
                     run_alive = False
-            elif buf[:1] == _INLINE and len(buf) >= 5 + _U32.unpack_from(buf, 1)[0]:
+            elif (
+                buf[:1] == _INLINE
+                and len(buf) >= 5
+                and len(buf) >= 5 + _U32.unpack_from(buf, 1)[0]
+            ):
                 n = _U32.unpack_from(buf, 1)[0]
                 run(bytes(buf[5 : 5 + n]))
                 del buf[: 5 + n]
