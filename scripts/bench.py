@@ -1621,7 +1621,7 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--quick",
         action="store_true",
-        help="short cases, the ends of each scaling only (CI smoke test, ~1 min)",
+        help="short cases, the ends of each scaling only (CI smoke test, ~1.5 min)",
     )
     ap.add_argument(
         "--out",

@@ -19,7 +19,7 @@ def test_bench_quick_writes_results(tmp_path):
         env=env,
         capture_output=True,
         text=True,
-        timeout=170,
+        timeout=300,  # a hang guard, not a speed figure: 80 s alone, 123 s in the loaded suite
     )
     assert p.returncode == 0, p.stderr[-2000:]
     res = json.loads((tmp_path / "results.json").read_text())
