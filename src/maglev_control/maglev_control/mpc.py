@@ -484,17 +484,13 @@ class MPCGroup:
             self._set_queue(queued)
         if self._one_call:
             V, u = self._solve_sample(s_meas, a_meas, i_meas)
-            self.last_V = V
-            self.stats["steps"] += 1
-            self.stats["step_time_s"] += time.perf_counter() - t0
-            return u
-        smp = self._sample(s_meas, a_meas, i_meas)
-        if self.params.qp_mode == "auto" and smp.feasible.all():
-            V = smp.V_star.copy()  # the sample's arrays are reused next step
-            self.stats["unconstrained_steps"] += 1
-            u = self._apply(V[:, 0], smp.u_s)
         else:
-            V = self._solve_qp(smp)
+            smp = self._sample(s_meas, a_meas, i_meas)
+            if self.params.qp_mode == "auto" and smp.feasible.all():
+                V = smp.V_star.copy()  # the sample's arrays are reused next step
+                self.stats["unconstrained_steps"] += 1
+            else:
+                V = self._solve_qp(smp)
             u = self._apply(V[:, 0], smp.u_s)
         self.last_V = V
         self.stats["steps"] += 1
@@ -597,19 +593,17 @@ class MPCGroup:
         ob.x_filt = self._x_filt
         if not n_todo:
             st["unconstrained_steps"] += 1
-            self.observer.x_pred = self._x_pred
-            return V, u
-        st["active_set_solves"] += n_cert
-        failed, worst_status, status_txt = 0, None, "solved"
-        if not done:
-            todo = np.flatnonzero(~smp.feasible & ~new.ok)
-            failed, worst_status, status_txt = self._osqp_blocks(todo, smp, V, new)
-        self._qp_done(time.perf_counter() - t0, failed, worst_status, status_txt)
-        self._prev, self._next = new, self._prev
-        if done:
-            self.observer.x_pred = self._x_pred
         else:
-            u = self._apply(V[:, 0], smp.u_s)
+            st["active_set_solves"] += n_cert
+            failed, worst_status, status_txt = 0, None, "solved"
+            if not done:
+                todo = np.flatnonzero(~smp.feasible & ~new.ok)
+                failed, worst_status, status_txt = self._osqp_blocks(todo, smp, V, new)
+            self._qp_done(time.perf_counter() - t0, failed, worst_status, status_txt)
+            self._prev, self._next = new, self._prev
+            if not done:  # step_post in Python, after the OSQP blocks (writes self._x_pred)
+                u = self._apply(V[:, 0], smp.u_s)
+        ob.x_pred = self._x_pred
         return V, u
 
     def _qp_done(self, solve_s: float, failed: int, worst_status, status_txt: str) -> None:
