@@ -44,7 +44,7 @@ import queue
 import threading
 import time
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Callable, Iterable
+from typing import TYPE_CHECKING, Any, Callable, Iterable, Iterator
 
 import zenoh
 import zenoh.ext
@@ -353,15 +353,19 @@ class _ZenohPublisher(Publisher):
         token, and both travel the same route, so once the token is seen here the router can
         already forward our samples to it.
         """
+        return sum(1 for _ in self._subscriptions())
+
+    def _subscriptions(self) -> Iterator[wire.Entity]:
+        """The graph's subscriptions on this topic and type (their liveliness tokens)."""
         topic, dds_type, hash_ = self.topic, self._dds_type, self._hash
-        return sum(
-            1
-            for e in self._bus._cached_tokens()
-            if e.kind == wire.SUBSCRIPTION
-            and e.topic == topic
-            and e.dds_type == dds_type
-            and e.type_hash == hash_
-        )
+        for e in self._bus._cached_tokens():
+            if (
+                e.kind == wire.SUBSCRIPTION
+                and e.topic == topic
+                and e.dds_type == dds_type
+                and e.type_hash == hash_
+            ):
+                yield e
 
     def wait_for_subscribers(self, timeout_s: float, count: int = 1) -> bool:
         """As :meth:`Publisher.wait_for_subscribers`; if a lossless (keep_all) subscription is
@@ -373,13 +377,8 @@ class _ZenohPublisher(Publisher):
         deadline = time.monotonic() + timeout_s
         if not super().wait_for_subscribers(timeout_s, count):
             return False
-        topic = self.topic
         lossless = any(
-            e.kind == wire.SUBSCRIPTION
-            and e.topic == topic
-            and e.qos is not None
-            and e.qos.history == "keep_all"
-            for e in self._bus._cached_tokens()
+            e.qos is not None and e.qos.history == "keep_all" for e in self._subscriptions()
         )
         while lossless and not self._ls_pub.matching_status.matching:
             if time.monotonic() > deadline:
