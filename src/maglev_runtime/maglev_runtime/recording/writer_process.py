@@ -13,10 +13,11 @@ The frames go through a ring in shared memory (:class:`_Ring`), not through the 
 a ~40 kB step written into a pipe cost the run's thread 35-110 us (the kernel's copy and the
 wake-up of the reader on the other core; a 16-byte write that wakes the reader alone cost
 ~40 us on this VM), a copy into the ring ~3 us.  The pipes carry only control: the run's
-"bell" (how far the ring is written) every ``RING_BYTES / 8`` and at ``flush``, and the child's
-"credit" (how far it has read).  Both sides act on a position only once a pipe (a system call,
-so a memory barrier on any CPU) has carried it, except the child at the run's end: there the
-run's process is gone or has closed the pipe, so the ring's own header holds the last frame.
+"bell" (how far the ring is written) every ``RING_BYTES / 8``, at least every half
+``max_chunk_age_s`` and at ``flush``, and the child's "credit" (how far it has read).  Both
+sides act on a position only once a pipe (a system call, so a memory barrier on any CPU) has
+carried it, except the child at the run's end: there the run's process is gone or has closed
+the pipe, so the ring's own header holds the last frame.
 
 Robustness: the child ignores SIGINT/SIGTERM (the run stops in order and closes the writer);
 when the run's process dies, even by SIGKILL, the child sees the pipe's end, writes every frame
@@ -209,21 +210,22 @@ class McapWriterProcess(RunWriter):
             # no signal mask here (two system calls, ~20 us per frame in a run): the ring's
             # header is the only record of its position, written last, so a signal's exception
             # at any point leaves the frame either not sent or sent whole
-            while ring.written() + ring.extent(ring.written(), len(body)) - self._tail > ring.size:
+            head = ring.written()
+            while head + ring.extent(head, len(body)) - self._tail > ring.size:
                 self._wait_for_credit()
-            head = ring.put(ring.written(), body)
-            if (
-                call == "flush"
-                or head - self._bell_at >= ring.size // 8
-                or (
-                    self._bell_every_s is not None
-                    and time.monotonic() - self._bell_time >= self._bell_every_s
-                )
-            ):
+            head = ring.put(head, body)
+            if call == "flush" or self._bell_due(head):
                 self._bell()
         except BrokenPipeError:  # the child ended early: close() raises with its error
             self.close()
             raise RuntimeError(f"MCAP writer process for {self.path} ended early") from None
+
+    def _bell_due(self, head: int) -> bool:
+        """An eighth of the ring, or half the chunk age, since the last bell."""
+        if head - self._bell_at >= self._ring.size // 8:
+            return True
+        every = self._bell_every_s
+        return every is not None and time.monotonic() - self._bell_time >= every
 
     def _bell(self, again: bool = False) -> None:
         """Tell the child how far the ring is written (``again``: even if it was told so)."""
@@ -354,11 +356,9 @@ def _serve_calls(ring: _Ring, calls: int, credits: int, writer: McapRunWriter) -
     tail, buf, run, run_alive = 0, bytearray(), _frame_runner(writer), True
     while data := os.read(calls, 1 << 16):
         buf += data
-        while buf:
-            if buf[:1] == _BELL and len(buf) >= 9:
-                end = _U64.unpack_from(buf, 1)[0]
-                del buf[:9]
-                tail = ring.read(tail, end, run)
+        while (size := _message_size(buf)) is not None:  # None: the rest is still in the pipe
+            if buf[:1] == _BELL:
+                tail = ring.read(tail, _U64.unpack_from(buf, 1)[0], run)
                 try:
                     if run_alive:
                         os.write(credits, _U64.pack(tail))
@@ -366,20 +366,28 @@ def _serve_calls(ring: _Ring, calls: int, credits: int, writer: McapRunWriter) -
                     pass
                 except BrokenPipeError:  # the run died after its bell: write what it sent
                     run_alive = False
-            elif (
-                buf[:1] == _INLINE
-                and len(buf) >= 5
-                and len(buf) >= 5 + _U32.unpack_from(buf, 1)[0]
-            ):
-                n = _U32.unpack_from(buf, 1)[0]
-                run(bytes(buf[5 : 5 + n]))
-                del buf[: 5 + n]
-            elif buf[:1] in (_BELL, _INLINE):
-                break  # the rest of the message is still in the pipe
             else:
-                raise ValueError(f"writer control byte {bytes(buf[:1])!r}")
+                run(bytes(buf[5:size]))
+            del buf[:size]
     # the run has ended or closed the pipe (an inline frame cut short: it died mid-write)
     ring.read(tail, ring.written(), run)
+
+
+def _message_size(buf: bytearray) -> int | None:
+    """Bytes of the control message at the start of ``buf`` (a bell: 9; an inline frame: 5 + its
+    body), or None if ``buf`` does not hold all of it yet (a pipe read may end anywhere).
+    """
+    if not buf:
+        return None
+    kind = buf[:1]
+    if kind == _BELL:
+        return 9 if len(buf) >= 9 else None
+    if kind != _INLINE:
+        raise ValueError(f"writer control byte {bytes(kind)!r}")
+    if len(buf) < 5:
+        return None
+    size = 5 + _U32.unpack_from(buf, 1)[0]
+    return size if len(buf) >= size else None
 
 
 def _serve(ring: _Ring, calls: int, credits: int, status: int, kwargs: dict[str, Any]) -> int:
