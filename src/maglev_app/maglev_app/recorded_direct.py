@@ -21,7 +21,7 @@ from maglev_cosim.plan import CONTROLLER, GUIDEWAY, VEHICLE, PhaseSpec
 from maglev_cosim.scheduler import RunResult, StepRecord, run_single
 from maglev_interfaces import topics as T
 from maglev_nodes.record_plan import RECORD_ALL, RecordPlan
-from maglev_nodes.signals import BEFORE_PHASE, TopicLayout, encoder
+from maglev_nodes.signals import TopicLayout, before_and_after, encode_topic
 from maglev_nodes.sim_clock_node import open_recorder, open_writer
 from maglev_runtime.bus.inproc import InprocBus
 from maglev_runtime.clock import COMPLETED, FAILED, INTERRUPTED, UNSTABLE, ClockResult
@@ -64,14 +64,13 @@ class _StepEncoder:
         topics = [t.name for t in self.table if t.publisher == node and t.phase == spec.key]
         if not topics:
             return fn
-        before = [t for t in topics if t in BEFORE_PHASE]
-        after = [t for t in topics if t not in BEFORE_PHASE]
+        before, after = before_and_after(topics)
         codecs, step, h_ns, records = self.codecs, self.step, self.h_ns, self.recorder.records
 
         def encode(topics: list[str], k: int, ins: dict, outs: dict) -> None:
             for topic in topics:
                 if records(topic, k):
-                    step[topic] = codecs[topic].encode(k * h_ns, *encoder(topic)(role, ins, outs))
+                    step[topic] = encode_topic(topic, codecs[topic], k * h_ns, role, ins, outs)
 
         def run(k: int, ins: dict) -> dict:
             encode(before, k, ins, {})

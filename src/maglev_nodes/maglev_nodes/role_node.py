@@ -18,7 +18,7 @@ from maglev_cosim.plan import PhaseSpec, phases_of
 from maglev_interfaces import msgs
 from maglev_interfaces import topics as T
 from maglev_interfaces.lockstep import check_finite
-from maglev_nodes.signals import BEFORE_PHASE, DECODERS, TopicLayout, encoder
+from maglev_nodes.signals import DECODERS, TopicLayout, before_and_after, encode_topic
 from maglev_runtime.bus.base import Bus
 from maglev_runtime.lockstep import LockstepNode, Phase
 
@@ -95,8 +95,7 @@ class RoleNode:
     def _phase_runner(self, spec: PhaseSpec) -> Callable[[int, dict[str, Any]], None]:
         method = getattr(self.role, spec.name)
         outputs = self._outputs_of[spec.key]
-        before = [t for t in outputs if t in BEFORE_PHASE]
-        after = [t for t in outputs if t not in BEFORE_PHASE]
+        before, after = before_and_after(outputs)
         h_ns = self.layout.h_ns
 
         def run(k: int, data: dict[str, Any]) -> None:
@@ -111,7 +110,6 @@ class RoleNode:
         counters = self.ls.counters
         for topic in topics:
             t0 = time.perf_counter()
-            arrays = encoder(topic)(self.role, ins, outs)
-            data = self._codecs[topic].encode(t_ns, *arrays)
+            data = encode_topic(topic, self._codecs[topic], t_ns, self.role, ins, outs)
             counters.encode_s += time.perf_counter() - t0
             self._pubs[topic].publish_cdr(data)

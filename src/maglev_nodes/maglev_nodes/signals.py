@@ -190,3 +190,17 @@ BEFORE_PHASE = frozenset({T.T_NODAL_LOADS})
 def encoder(topic: str) -> Callable:
     """The encoder of a data topic (the voltage topics share one)."""
     return _voltage if topic.startswith("/control/") else ENCODERS[topic]
+
+
+def before_and_after(topics: list[str]) -> tuple[list[str], list[str]]:
+    """A phase's topics split into those encoded before its role method runs and those after."""
+    return [t for t in topics if t in BEFORE_PHASE], [t for t in topics if t not in BEFORE_PHASE]
+
+
+def encode_topic(
+    topic: str, codec: JointStateCodec, t_ns: int, role: Any, ins: dict, outs: dict
+) -> bytes:
+    """The CDR of ``topic`` stamped ``t_ns``, from the role and its phase's inputs and outputs:
+    what its node publishes and what ``maglev run --mode direct --record`` records.
+    """
+    return codec.encode(t_ns, *encoder(topic)(role, ins, outs))
