@@ -20,6 +20,7 @@ No number here is asserted anywhere; the smoke test only checks that the keys ar
 from __future__ import annotations
 
 import argparse
+import contextlib
 import datetime as _dt
 import json
 import math
@@ -34,6 +35,7 @@ import tempfile
 import time
 import traceback
 from pathlib import Path
+from typing import Iterator
 
 import numpy as np
 
@@ -349,51 +351,16 @@ def launch_run(
         return _direct_record_run(duration_s, groups)
     sc = Scenario(speed_kmh=SPEED_KMH, duration_s=duration_s, mode=mode, groups=groups)
     router = f"tcp/127.0.0.1:{free_port()}"
-    watchers = [
-        subprocess.Popen(
-            [
-                sys.executable,
-                str(REPO / "tests/runtime/observer_proc.py"),
-                "--router",
-                router,
-                "--behaviour",
-                b,
-            ],
-            stdout=subprocess.PIPE,
-            text=True,
-        )  # fmt: skip
-        for b in observers
-    ]
-    watched: list[dict] = []
-    try:
-        with tempfile.TemporaryDirectory() as td:
-            t0 = time.perf_counter()
-            if mode == "single":
-                res = launch.run_single_nodes(
-                    sc, Path(td), overwrite=True, record_process=record_process
-                )
-            else:
-                res = launch.run_processes(
-                    sc, Path(td), router=router, overwrite=True, layout=layout
-                )
-            total = time.perf_counter() - t0
-            recorded = _recorded_messages(res.mcap)
-    finally:
-        for w in watchers:  # SIGTERM: each prints what it received, per topic
-            w.send_signal(signal.SIGTERM)
-            try:
-                out, _ = w.communicate(timeout=30)
-            except subprocess.TimeoutExpired:
-                w.kill()
-                out, _ = w.communicate()
-            last = (out or "").strip().splitlines()[-1:] or ["{}"]
-            st = json.loads(last[0]) if last[0].startswith("{") else {}
-            watched.append(
-                {
-                    "behaviour": st.get("behaviour"),
-                    "received": sum(st.get("received", {}).values()),
-                }
+    with _observed(router, observers) as watched, tempfile.TemporaryDirectory() as td:
+        t0 = time.perf_counter()
+        if mode == "single":
+            res = launch.run_single_nodes(
+                sc, Path(td), overwrite=True, record_process=record_process
             )
+        else:
+            res = launch.run_processes(sc, Path(td), router=router, overwrite=True, layout=layout)
+        total = time.perf_counter() - t0
+        recorded = _recorded_messages(res.mcap)
     sim = res.completed_steps * res.h_s
     return {
         "status": res.status,
@@ -411,6 +378,38 @@ def launch_run(
         "observers": watched,
         "record_s": (res.clock or {}).get("record_s"),
     }
+
+
+@contextlib.contextmanager
+def _observed(router: str, behaviours: tuple[str, ...]) -> Iterator[list[dict]]:
+    """Third-party subscribers (``tests/runtime/observer_proc.py``) watching the run at
+    ``router`` for the block; at its end each is stopped (SIGTERM) and what it received goes into
+    the yielded list (``{"behaviour", "received"}``).
+    """
+    script = str(REPO / "tests/runtime/observer_proc.py")
+    procs = [
+        subprocess.Popen(
+            [sys.executable, script, "--router", router, "--behaviour", b],
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        for b in behaviours
+    ]
+    seen: list[dict] = []
+    try:
+        yield seen
+    finally:
+        for w in procs:  # SIGTERM: each prints what it received, per topic
+            w.send_signal(signal.SIGTERM)
+            try:
+                out, _ = w.communicate(timeout=30)
+            except subprocess.TimeoutExpired:
+                w.kill()
+                out, _ = w.communicate()
+            last = (out or "").strip().splitlines()[-1:] or ["{}"]
+            st = json.loads(last[0]) if last[0].startswith("{") else {}
+            received = sum(st.get("received", {}).values())
+            seen.append({"behaviour": st.get("behaviour"), "received": received})
 
 
 def _direct_record_run(duration_s: float, groups: str) -> dict:
