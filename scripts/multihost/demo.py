@@ -15,7 +15,9 @@ starts it on its own machine (``scripts/start_node.sh NODE --scenario S --zenoh-
   (``tls/`` endpoints); before the run a client with only the CA and one with a certificate of
   another CA try to connect and must be refused.
 - ``--fault partition:NODE@T``: NODE's link goes down about T s of sim time after step 0; the
-  run must stop (exit 1) naming NODE and the step, the MCAP holding exactly the completed steps.
+  run must stop (exit 1) naming NODE and the step, the MCAP holding exactly the completed steps;
+  ``partition.failure_declared_after_s`` is the time from the cut to the clock's verdict,
+  ``partition.run_stopped_after_s`` to the clock's exit.
 - ``--delay-ms MS``: a userspace TCP proxy adds MS one way (each direction) on the link of one
   node (``--delay-node``, default vehicle_node); the run must still equal single mode.
 
@@ -178,6 +180,7 @@ class Demo:
         self.endpoint: str | None = None
         #: monotonic wall times [s] of the partition's cut and of the clock's exit
         self.cut_wall: float | None = None
+        self.cut_unix_ns: int | None = None
         self.clock_exit_wall: float | None = None
 
     # ------------------------------------------------------------------ set-up
@@ -302,7 +305,7 @@ class Demo:
             self.ps.stop(["clock_watch"], grace_s=1.0)
             if seen is not None:
                 self.net.cut(_host_of(node))
-                self.cut_wall = time.monotonic()
+                self.cut_wall, self.cut_unix_ns = time.monotonic(), time.time_ns()
                 self.notes["partition"] = {
                     "node": node,
                     "host": _host_of(node),
@@ -402,6 +405,9 @@ def summarise(demo: Demo, rc: int | None, before: list[str]) -> dict:
     part = summ.get("partition")
     if part is not None and demo.clock_exit_wall is not None:
         part["run_stopped_after_s"] = round(demo.clock_exit_wall - demo.cut_wall, 3)
+        stop_ns = clock.get("stopped_unix_ns")
+        if stop_ns:
+            part["failure_declared_after_s"] = round((stop_ns - demo.cut_unix_ns) / 1e9, 3)
         part["named_in_error"] = part["node"] in (summ["error"] or "")
     summ["netns_before"] = before
     return summ

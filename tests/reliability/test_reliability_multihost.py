@@ -76,7 +76,7 @@ def test_a_partition_stops_the_run_within_5_s_naming_node_and_step(tmp_path):
     assert s["status"] == "failed"
     part = s["partition"]
     assert part["node"] == "vehicle_node" and part["at_sim_s"] >= 0.3
-    assert part["run_stopped_after_s"] < 5.0
+    assert 0 < part["failure_declared_after_s"] <= part["run_stopped_after_s"] < 5.0
     k = s["completed_steps"]
     assert 300 <= k < 1000
     # steps 0 .. k - 1 completed; step k (0-based) is the one that could not finish
@@ -86,7 +86,8 @@ def test_a_partition_stops_the_run_within_5_s_naming_node_and_step(tmp_path):
     assert s["matches_single_mode"] is True
     assert s["netns_tag"] == f"{cp.pid % 100000}" and s["netns_left"] == []
     _nothing_left(out, cp)
-    print(f"\npartition at {part['at_sim_s']} s: stopped after {part['run_stopped_after_s']} s")
+    declared, stopped = part["failure_declared_after_s"], part["run_stopped_after_s"]
+    print(f"\npartition at {part['at_sim_s']} s: declared after {declared} s, stopped {stopped} s")
 
 
 def test_bad_options_are_refused_before_anything_is_created(tmp_path):

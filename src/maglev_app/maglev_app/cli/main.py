@@ -13,6 +13,7 @@ import logging
 import sys
 
 from maglev_app.cli.errors import CliError
+from maglev_runtime.heap import no_collection_at_exit
 
 #: (module, help) in the order ``maglev --help`` lists them
 GROUPS = [
@@ -84,6 +85,7 @@ def main(argv: list[str] | None = None) -> int:
     # `maglev --help` lists the commands from GROUPS; `maglev CMD ...` loads CMD's module only
     parser = build_parser(cmd) if cmd is not None else build_parser("")
     args = parser.parse_args(argv)
+    no_collection_at_exit()
     try:
         rc = args.func(args)
     except (CliError, ValueError) as exc:
