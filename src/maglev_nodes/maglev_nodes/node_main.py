@@ -23,7 +23,7 @@ from maglev_runtime.bus import create_bus
 from maglev_runtime.bus.base import Bus
 from maglev_runtime.bus.router import load_config_file, parse_tcp_endpoint
 from maglev_runtime.executor import Executor
-from maglev_runtime.heap import no_collection_at_exit
+from maglev_runtime.heap import process_main
 from maglev_runtime.lockstep import LockstepNode
 
 
@@ -213,6 +213,7 @@ def report_exit(nodes: list[Any]) -> int:
     return worst_exit_code(codes)
 
 
+@process_main
 def run_node(
     node_name: str,
     build: Callable[[Bus, RunModels, argparse.Namespace], Any],
@@ -227,7 +228,6 @@ def run_node(
     """
     own, ros_args = split_ros_args(list(sys.argv[1:] if argv is None else argv))
     args = make_parser(node_name, extra_args).parse_args(own)
-    no_collection_at_exit()
     signals: list[str] = []
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda s, _f: signals.append(signal.Signals(s).name))

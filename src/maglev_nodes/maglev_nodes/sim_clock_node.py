@@ -36,7 +36,7 @@ from maglev_runtime.bus.base import Bus
 from maglev_runtime.bus.router import DEFAULT_ROUTER, RouterHandle, ensure_router
 from maglev_runtime.clock import COMPLETED, FAILED, INTERRUPTED, UNSTABLE, SimClock
 from maglev_runtime.executor import Executor
-from maglev_runtime.heap import no_collection_at_exit
+from maglev_runtime.heap import process_main
 from maglev_runtime.recording.lockstep_recorder import LockstepRecorder
 from maglev_runtime.recording.mcap_writer import RunWriter
 from maglev_runtime.recording.writer_process import open_run_writer
@@ -343,10 +343,10 @@ def _report(node: SimClockNode) -> int:
     return 130 if res.status == INTERRUPTED else 1
 
 
+@process_main
 def main(argv: list[str] | None = None) -> int:
     own, _ros = split_ros_args(list(sys.argv[1:] if argv is None else argv))
     args = _parser().parse_args(own)
-    no_collection_at_exit()
     try:
         sc, shape, plan, models = _load(args)
     except ValueError as exc:

@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
+import gc
 import subprocess
 import sys
 import textwrap
+
+import pytest
+
+from maglev_runtime.heap import process_main
 
 # a reference cycle whose finaliser reports itself: only a collection can free it, and the
 # interpreter's final collections do unless they skip it; an atexit handler registered before
@@ -49,3 +54,23 @@ def test_the_final_collections_skip_the_process_objects_and_atexit_still_runs():
     assert "collected" not in skipped
     assert "atexit before" in skipped and "atexit after" in skipped
     assert "handlers added: 1" in skipped
+
+
+def test_a_process_main_runs_with_what_existed_frozen_and_unfreezes_after():
+    seen = {}
+
+    @process_main
+    def main(x: int) -> int:
+        """Doc."""
+        seen["frozen"] = gc.get_freeze_count()
+        if x < 0:
+            raise ValueError("x")
+        return 2 * x
+
+    assert gc.get_freeze_count() == 0
+    assert main(3) == 6 and main.__doc__ == "Doc."
+    assert seen["frozen"] > 1000  # at least the imports of this process
+    assert gc.get_freeze_count() == 0  # a process calling mains again keeps no cycles frozen
+    with pytest.raises(ValueError):
+        main(-1)
+    assert gc.get_freeze_count() == 0

@@ -13,7 +13,7 @@ import logging
 import sys
 
 from maglev_app.cli.errors import CliError
-from maglev_runtime.heap import no_collection_at_exit
+from maglev_runtime.heap import process_main
 
 #: (module, help) in the order ``maglev --help`` lists them
 GROUPS = [
@@ -78,6 +78,7 @@ def _log_to_stderr() -> None:
         root.propagate = False
 
 
+@process_main
 def main(argv: list[str] | None = None) -> int:
     _log_to_stderr()
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -85,7 +86,6 @@ def main(argv: list[str] | None = None) -> int:
     # `maglev --help` lists the commands from GROUPS; `maglev CMD ...` loads CMD's module only
     parser = build_parser(cmd) if cmd is not None else build_parser("")
     args = parser.parse_args(argv)
-    no_collection_at_exit()
     try:
         rc = args.func(args)
     except (CliError, ValueError) as exc:
