@@ -131,7 +131,10 @@ def check_finite(topic: str, fields: tuple[str, ...]) -> Callable[[Any, int], No
     def validate(msg: Any, k: int) -> None:
         if msg is passed[0]:
             return
-        if not all_finite(*[getattr(msg, f) for f in fields]):  # one reduction per message
+        # the codec's verdict on the whole message, else one reduction over the fields
+        if not getattr(msg, "finite", False) and not all_finite(
+            *[getattr(msg, f) for f in fields]
+        ):
             for f in fields:
                 arr = getattr(msg, f)
                 if not all_finite(arr):

@@ -34,3 +34,18 @@ def test_check_finite_is_one_validator_per_topic_that_checks_a_message_once():
         v(bad, 1)
     with pytest.raises(ContractViolation):  # a failed message is never remembered as passed
         v(bad, 1)
+
+
+def test_check_finite_trusts_only_a_true_verdict_and_names_the_element_otherwise():
+    """A message whose codec could not prove it finite (a sum that overflows; padding of another
+    sender) is checked field by field: it passes if its fields are finite and is rejected naming
+    the element if not.
+    """
+    v = check_finite("/u", ("position", "velocity"))
+    c = JointStateCodec(["a", "b"], ("position", "velocity"))
+    big = c.decode(c.encode(0, np.array([1e308, 1e308]), np.array([1e308, 1.0])))
+    assert big.finite is False
+    v(big, 0)  # finite numbers: passes
+    bad = c.decode(c.encode(1, np.array([1.0, 2.0]), np.array([np.inf, 1.0])))
+    with pytest.raises(ContractViolation, match=r"'velocity'\[0\] = inf"):
+        v(bad, 1)

@@ -74,3 +74,61 @@ def test_a_mutable_buffer_is_copied_before_decoding():
     buf[-8:] = np.array([9.0]).tobytes()  # the caller reuses its buffer
     np.testing.assert_array_equal(d.position, [1.0, 2.0])
     assert not d.position.flags.writeable
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 17, 48])
+@pytest.mark.parametrize(
+    "fields",
+    [
+        ("position",),
+        ("velocity",),
+        ("effort",),
+        ("position", "velocity"),
+        ("position", "effort"),
+        ("velocity", "effort"),
+        ("position", "velocity", "effort"),
+    ],
+)
+def test_the_decoded_finite_verdict_is_exact_for_every_layout(n, fields):
+    """``finite`` comes from one reduction over the bytes that hold every array (their element
+    counts and padding between them): True for finite arrays of every layout (so the counts and
+    padding read as finite), False as soon as any element of any field is not, or when the sum
+    overflows (the validator then checks the arrays: it proves nothing either way).
+    """
+    c = JointStateCodec([f"j{i}" for i in range(n)], fields)
+    rng = np.random.default_rng(n)
+    arrays = [rng.normal(size=n) * 1e3 for _ in c.fields]
+    d = c.decode(c.encode(7, *arrays))
+    assert d.finite is True
+    for got, want in zip([getattr(d, f) for f in c.fields], arrays):
+        np.testing.assert_array_equal(got, want)
+        assert not got.flags.writeable
+    for other in set(("position", "velocity", "effort")) - set(c.fields):
+        assert getattr(d, other).size == 0
+    for i, f in enumerate(c.fields):
+        for bad in (np.nan, np.inf, -np.inf):
+            a = [x.copy() for x in arrays]
+            a[i][n - 1] = bad
+            assert c.decode(c.encode(8, *a)).finite is False, (f, bad)
+    huge = [np.full(n, 1e308) for _ in c.fields]
+    if n * len(c.fields) > 1:
+        assert c.decode(c.encode(9, *huge)).finite is False  # overflow: unknown, not infinite
+
+
+def test_encode_takes_any_float_sequence_of_the_length_and_refuses_others():
+    """Strided views, lists and integer arrays encode as their float64 values; a wrong number
+    of arrays or a wrong length is refused naming the fields.
+    """
+    c = JointStateCodec(["a", "b"], ("position", "velocity"))
+    x = np.arange(4.0)[::2]  # not contiguous
+    ref = msgs.serialize(
+        msgs.joint_state(
+            5, ["a", "b"], position=np.array([0.0, 2.0]), velocity=np.array([1.0, 2.0])
+        ),
+        msgs.JOINT_STATE,
+    )
+    assert c.encode(5, x, [1, 2]) == c.encode(5, x, np.array([1, 2])) == ref
+    with pytest.raises(ValueError, match=r"expected 2 arrays \(position, velocity\), got 1"):
+        c.encode(5, x)
+    with pytest.raises(ValueError, match=r"velocity: expected shape \(2,\), got \(3,\)"):
+        c.encode(5, x, np.zeros(3))
