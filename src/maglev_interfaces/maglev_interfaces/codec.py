@@ -108,10 +108,12 @@ class JointStateCodec:
         """(byte offset, doubles, {field: its first double in the region}) of the region that
         holds every filled array, read as one array of doubles.
 
-        Between two arrays lie only their element counts (uint32 < 2**20) and zero padding:
-        read as a double, such an 8-byte slot has a zero exponent (a subnormal or zero), so the
-        region's numbers are all finite exactly when the arrays' are.  (A sender whose padding
-        is not zero at worst makes the region look non-finite: the arrays are checked then.)
+        Between two arrays lie only element counts (uint32) and zero padding.  Read as a
+        little-endian double, such an 8-byte slot is zero, subnormal, or (a count in its upper
+        half: the layout position + effort) a normal number below 1e-300; it is finite unless a
+        count reached 0x7FF00000.  So the region's numbers are all finite exactly when the
+        arrays' are.  (A sender whose padding is not zero at worst makes the region look
+        non-finite: the arrays are checked then.)
         """
         if not self.fields:
             return 0, 0, {}

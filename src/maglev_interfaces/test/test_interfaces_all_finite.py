@@ -36,6 +36,10 @@ def test_check_finite_is_one_validator_per_topic_that_checks_a_message_once():
         v(bad, 1)
 
 
+# the overflowing sums warn (numpy's RuntimeWarning); that is a case under test
+@pytest.mark.filterwarnings(
+    "ignore:overflow encountered:RuntimeWarning", "ignore:invalid value encountered:RuntimeWarning"
+)
 def test_check_finite_trusts_only_a_true_verdict_and_names_the_element_otherwise():
     """A message whose codec could not prove it finite (a sum that overflows; padding of another
     sender) is checked field by field: it passes if its fields are finite and is rejected naming

@@ -76,6 +76,10 @@ def test_a_mutable_buffer_is_copied_before_decoding():
     assert not d.position.flags.writeable
 
 
+# the overflowing sums warn (numpy's RuntimeWarning); that is a case under test
+@pytest.mark.filterwarnings(
+    "ignore:overflow encountered:RuntimeWarning", "ignore:invalid value encountered:RuntimeWarning"
+)
 @pytest.mark.parametrize("n", [1, 2, 3, 17, 48])
 @pytest.mark.parametrize(
     "fields",

@@ -364,6 +364,25 @@ def main(argv: list[str] | None = None) -> int:
     except FileExistsError as exc:
         print(f"sim_clock: error: {exc}", file=sys.stderr)
         return 2
+    try:
+        return _serve(args, sc, shape, plan, models, signals, writer)
+    finally:
+        # every path closes the bag, an unexpected error's too: at the process's end nothing
+        # is left to a finaliser (heap.process_main skips the final collections)
+        if writer is not None and not writer.closed:
+            writer.close()
+
+
+def _serve(
+    args: argparse.Namespace,
+    sc: Scenario,
+    shape: RunShape,
+    plan: RecordPlan,
+    models: RunModels | None,
+    signals: list[str],
+    writer: RunWriter | None,
+) -> int:
+    """Connect, run the clock (and the nodes it hosts) to its end; the exit code."""
     endpoint = args.zenoh_router or DEFAULT_ROUTER
     try:
         router, bus = _connect(args, endpoint)

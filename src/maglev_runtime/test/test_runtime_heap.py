@@ -1,76 +1,100 @@
-"""``maglev_runtime.heap``: a process's end without the interpreter's final collections."""
+"""``maglev_runtime.heap.process_main``: the imports frozen once, no final collections, and a
+run's garbage collected as before.  Each case runs in a child process (the freeze is once per
+process).
+"""
 
 from __future__ import annotations
 
-import gc
 import subprocess
 import sys
 import textwrap
 
-import pytest
-
-from maglev_runtime.heap import process_main
-
-# a reference cycle whose finaliser reports itself: only a collection can free it, and the
-# interpreter's final collections do unless they skip it; an atexit handler registered before
-# and one after must both still run
-CHILD = textwrap.dedent(
+# a reference cycle whose finaliser reports itself: only a collection can free it
+PRELUDE = textwrap.dedent(
     """
-    import atexit, gc, sys
-    from maglev_runtime.heap import no_collection_at_exit
+    import atexit, gc, sys, weakref
+    from maglev_runtime.heap import process_main
 
     class Cycle:
-        def __init__(self):
-            self.me = self
+        def __init__(self, tag):
+            self.me, self.tag = self, tag
         def __del__(self):
-            sys.stdout.write("collected\\n")
+            sys.stdout.write(f"collected {self.tag}\\n")
             sys.stdout.flush()
-
-    gc.disable()  # the cycle must not go in a collection during the run
-    atexit.register(lambda: print("atexit before"))
-    if sys.argv[1] == "skip":
-        n = atexit._ncallbacks()
-        no_collection_at_exit()
-        no_collection_at_exit()  # registered once per process
-        print("handlers added:", atexit._ncallbacks() - n)
-    atexit.register(lambda: print("atexit after"))
-    Cycle()
     """
 )
 
 
-def _child(mode: str) -> list[str]:
+def _child(body: str, *args: str) -> list[str]:
+    code = PRELUDE + textwrap.dedent(body)
     cp = subprocess.run(
-        [sys.executable, "-c", CHILD, mode], capture_output=True, text=True, timeout=60
+        [sys.executable, "-c", code, *args], capture_output=True, text=True, timeout=60
     )
     assert cp.returncode == 0, cp.stderr
     return cp.stdout.split("\n")
 
 
-def test_the_final_collections_skip_the_process_objects_and_atexit_still_runs():
-    plain = _child("plain")
-    assert "collected" in plain  # the control: without it, the interpreter collects the cycle
-    skipped = _child("skip")
-    assert "collected" not in skipped
+EXIT = """
+    gc.disable()  # the cycle must not go in a collection during the run
+    atexit.register(lambda: print("atexit before"))
+    n = atexit._ncallbacks()
+
+    @process_main
+    def main():
+        return 0
+
+    if sys.argv[1] == "main":
+        main()
+        main()
+        print("handlers added:", atexit._ncallbacks() - n)  # once per process
+    atexit.register(lambda: print("atexit after"))
+    Cycle("at exit")
+"""
+
+
+def test_after_a_main_the_final_collections_skip_the_process_and_atexit_still_runs():
+    plain = _child(EXIT, "plain")
+    assert "collected at exit" in plain  # the control: the interpreter collects the cycle
+    skipped = _child(EXIT, "main")
+    assert "collected at exit" not in skipped
     assert "atexit before" in skipped and "atexit after" in skipped
     assert "handlers added: 1" in skipped
 
 
-def test_a_process_main_runs_with_what_existed_frozen_and_unfreezes_after():
-    seen = {}
-
+REPEATED = """
     @process_main
-    def main(x: int) -> int:
-        """Doc."""
-        seen["frozen"] = gc.get_freeze_count()
-        if x < 0:
-            raise ValueError("x")
-        return 2 * x
+    def main(tag, fail=False):
+        '''Doc.'''
+        print("frozen in", tag, gc.get_freeze_count() > 1000)
+        Cycle(tag)  # garbage of this run
+        if fail:
+            raise ValueError(tag)
+        return tag
 
-    assert gc.get_freeze_count() == 0
-    assert main(3) == 6 and main.__doc__ == "Doc."
-    assert seen["frozen"] > 1000  # at least the imports of this process
-    assert gc.get_freeze_count() == 0  # a process calling mains again keeps no cycles frozen
-    with pytest.raises(ValueError):
-        main(-1)
-    assert gc.get_freeze_count() == 0
+    assert main.__doc__ == "Doc."
+    before = Cycle("before")  # exists at the first call: frozen with the imports
+    ref = weakref.ref(before)
+    del before
+    frozen = gc.get_freeze_count()
+    main("run 1")
+    frozen_1 = gc.get_freeze_count()
+    gc.collect()
+    print("after run 1 collected")
+    try:
+        main("run 2", fail=True)
+    except ValueError:
+        pass
+    gc.collect()
+    print("frozen grew only at the first call:", frozen == 0 < frozen_1 == gc.get_freeze_count())
+    print("the object frozen at the first call is alive:", ref() is not None)
+"""
+
+
+def test_imports_are_frozen_once_and_every_run_s_garbage_is_collected():
+    out = _child(REPEATED)
+    assert "frozen in run 1 True" in out and "frozen in run 2 True" in out
+    i = out.index("after run 1 collected")
+    assert out.index("collected run 1") < i  # run 1's cycle went in the first collection
+    assert out.index("collected run 2") > i  # ... run 2's (a failed run) in the next
+    assert "frozen grew only at the first call: True" in out
+    assert "the object frozen at the first call is alive: True" in out
