@@ -61,6 +61,7 @@ class JointStateCodec:
                 raise ValueError(f"unknown JointState field {f!r}")
         self.names = list(names)
         self.fields = tuple(f for f in FIELDS if f in fields)
+        self.frame_id = frame_id
         #: (bytes, its message) of the last decode
         self._last: tuple[bytes, DecodedJointState] | None = None
         self.n = len(self.names)
@@ -127,7 +128,8 @@ class JointStateCodec:
             for i, f in enumerate(FIELDS)
         }
         ref = msgs.serialize(
-            msgs.joint_state(123_456_789_012, self.names, **probe), msgs.JOINT_STATE
+            msgs.joint_state(123_456_789_012, self.names, frame_id=self.frame_id, **probe),
+            msgs.JOINT_STATE,
         )
         mine = self.encode(123_456_789_012, *[probe[f] for f in self.fields])
         if bytes(ref) != mine:

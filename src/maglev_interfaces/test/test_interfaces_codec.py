@@ -136,3 +136,18 @@ def test_encode_takes_any_float_sequence_of_the_length_and_refuses_others():
         c.encode(5, x)
     with pytest.raises(ValueError, match=r"velocity: expected shape \(2,\), got \(3,\)"):
         c.encode(5, x, np.zeros(3))
+
+
+@pytest.mark.parametrize("frame_id", ["", "a", "maglev/train", "x" * 13])
+def test_a_frame_id_is_part_of_the_layout(frame_id):
+    """The codec of a topic with a frame_id encodes rosbags' bytes and decodes only its own."""
+    c = JointStateCodec(["a", "b"], ("position",), frame_id=frame_id)
+    ref = msgs.serialize(
+        msgs.joint_state(3, ["a", "b"], frame_id=frame_id, position=np.array([1.0, 2.0])),
+        msgs.JOINT_STATE,
+    )
+    assert c.encode(3, np.array([1.0, 2.0])) == ref
+    np.testing.assert_array_equal(c.decode(ref).position, [1.0, 2.0])
+    other = JointStateCodec(["a", "b"], ("position",), frame_id=frame_id + "z")
+    with pytest.raises(ValueError, match="topic contract"):
+        c.decode(other.encode(3, np.array([1.0, 2.0])))
