@@ -200,11 +200,14 @@ def test_recorder_over_zenoh(tmp_path):
         rec.discover()  # (the constructor may already have found it)
         assert rec.topics == ["/air_gaps"]
         assert pub.wait_for_subscribers(5.0), "recorder subscription not matched"
+        # one sample in flight at a time: the recorder is an observer (keep_last, the offered
+        # QoS), whose copy Zenoh drops when the publisher's queue stays full (congestion
+        # control DROP, by design); a burst of 100 lost up to 22 on a loaded machine
+        deadline = time.monotonic() + 10
         for k in range(100):
             pub.publish(joint_state(k * H_NS, NAMES, np.full(48, float(k))))
-        deadline = time.monotonic() + 10
-        while rec.count < 100 and time.monotonic() < deadline:
-            bus_rec.spin_once(0.1)
+            while rec.count <= k and time.monotonic() < deadline:
+                bus_rec.spin_once(0.1)
         rec.close()
         assert rec.count == 100, f"recorded {rec.count} of 100 within 10 s"
     finally:
