@@ -8,6 +8,10 @@ the half magnet's share of its magnet body on the primary suspension, chassis he
 
 from __future__ import annotations
 
+import copy
+import dataclasses
+import functools
+
 import numpy as np
 
 from maglev_vehicle.magnet import MagnetModel
@@ -149,11 +153,49 @@ def design_mpc_group(
         comparison: what ignoring the delay costs)
     """
     idx = np.asarray(indices, dtype=np.int64)
-    integral = integral_action(mech)[idx]
-    return MPCGroup(
+    design = _Design(
         params,
         design_model(mech, magnets, idx, mech.s_des_m),
-        mech.s_des_m,
-        integral,
-        delay=delay if aware else 0,
+        float(mech.s_des_m),
+        np.asarray(integral_action(mech)[idx], dtype=float),
+        delay if aware else 0,
+    )
+    # a fresh copy of the one designed group: stepping it changes nothing of the cached one
+    return copy.deepcopy(_designed(design))
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class _Design:
+    """The inputs of an :class:`MPCGroup`, equal when their numbers are, bit for bit."""
+
+    params: MPCParams
+    model: HalfMagnetLinearModel
+    s_des_m: float
+    integral: np.ndarray
+    delay: int
+
+    def _key(self) -> tuple:
+        arrays = [getattr(self.model, f.name) for f in dataclasses.fields(self.model)]
+        arrays.append(self.integral)
+        numbers = tuple((a.dtype.str, a.shape, a.tobytes()) for a in map(np.asarray, arrays))
+        return self.params, self.s_des_m, self.delay, numbers
+
+    def __hash__(self) -> int:
+        return hash(self._key())
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, _Design) and self._key() == other._key()
+
+
+@functools.lru_cache(maxsize=32)
+def _designed(design: _Design) -> MPCGroup:
+    """The group designed on ``design``, never stepped.
+
+    Designing a group (Riccati equations, condensing, the observer's gains) takes ~30 ms, its
+    copy 0.25 ms; a sweep's warm worker, a study or the tests design the same groups run after
+    run.  The group is a pure function of these inputs, so a run stays the same function of its
+    scenario (``test_a_warm_worker_run_equals_a_fresh_maglev_run``).
+    """
+    return MPCGroup(
+        design.params, design.model, design.s_des_m, design.integral, delay=design.delay
     )
