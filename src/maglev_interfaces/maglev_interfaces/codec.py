@@ -71,7 +71,8 @@ class JointStateCodec:
         tmpl = msgs.serialize(
             msgs.joint_state(0, self.names, frame_id=frame_id, **arrays), msgs.JOINT_STATE
         )
-        self.template = bytearray(tmpl)
+        #: the message with stamp 0 and zero arrays: every byte but those is fixed for the topic
+        self._fixed = bytes(tmpl)
         self.offsets: dict[str, int] = {}
         self.count_offsets: dict[str, int] = {}
         pos = len(tmpl)
@@ -87,9 +88,8 @@ class JointStateCodec:
             ):
                 pos -= 1
             self.count_offsets[f] = pos
-        self._pieces = self._fixed_pieces(bytes(tmpl))
+        self._pieces = self._fixed_pieces(self._fixed)
         self._check_layout()
-        self._fixed = bytes(self.template)
         self._numbers = self._numbers_region()
         self._empty = np.zeros(0)
         self._empty.flags.writeable = False

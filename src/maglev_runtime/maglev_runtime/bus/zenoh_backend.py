@@ -370,9 +370,10 @@ class _ZenohPublisher(Publisher):
     def wait_for_subscribers(self, timeout_s: float, count: int = 1) -> bool:
         """As :meth:`Publisher.wait_for_subscribers`; if a lossless (keep_all) subscription is
         among them, also until Zenoh matches the lock-step copy's publisher (its own signal that
-        a sample will be routed), not only the subscription's token.  (A just-matched recorder
-        missed 22 and 2 of 100 samples in two loaded runs of test_recorder_over_zenoh; whether
-        the token can overtake the route was not reproduced in 60 further runs.)
+        a sample will be routed), not only the subscription's token: the condition under which
+        a first lossless sample cannot be lost.  (Whether the token can overtake the route was
+        never observed: the losses in test_recorder_over_zenoh that prompted this were of its
+        observer recorder, keep_last, whose DROP copy Zenoh may drop under congestion.)
         """
         deadline = time.monotonic() + timeout_s
         if not super().wait_for_subscribers(timeout_s, count):
