@@ -299,6 +299,50 @@ def sweep_rate(quick: bool) -> dict:
     return out
 
 
+#: the start-up cases: (label, `maglev run` options)
+STARTUP_CASES = (
+    ("direct", ["--mode", "direct"]),
+    ("single", ["--mode", "single"]),
+    ("processes, forked (default)", ["--mode", "processes", "--start-method", "fork"]),
+    ("processes, exec'd", ["--mode", "processes", "--start-method", "exec"]),
+)
+
+
+def startup_times(quick: bool) -> dict:
+    """Whole ``maglev run`` commands of a short run (0.1 s at 600 km/h) in fresh processes, the
+    cases alternating round by round: wall time from the command's start to its exit and the CPU
+    of the command and every process it waited for (``os.wait4``).
+    """
+    rounds, dur = (1 if quick else 3), 0.1
+    rows: dict[str, list[dict]] = {label: [] for label, _ in STARTUP_CASES}
+    for _ in range(rounds):
+        for label, opts in STARTUP_CASES:
+            with tempfile.TemporaryDirectory() as td:
+                cmd = [sys.executable, "-m", "maglev_app.cli.main", "run", "--quiet"]
+                cmd += ["--speed-kmh", str(SPEED_KMH), "--duration-s", str(dur)]
+                cmd += ["--out", str(Path(td) / "run"), *opts]
+                if "processes" in opts:
+                    cmd += ["--zenoh-router", f"tcp/127.0.0.1:{free_port()}"]
+                t0 = time.perf_counter()
+                p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+                _pid, status, ru = os.wait4(p.pid, 0)
+                wall = time.perf_counter() - t0
+                p.returncode = os.waitstatus_to_exitcode(status)
+                rows[label].append(
+                    {"wall_s": wall, "cpu_s": ru.ru_utime + ru.ru_stime, "rc": p.returncode}
+                )
+    out = {"duration_s": dur, "rounds": rounds, "cases": {}}
+    for label, rs in rows.items():
+        out["cases"][label] = {
+            "wall_s": [r["wall_s"] for r in rs],
+            "cpu_s": [r["cpu_s"] for r in rs],
+            "median_wall_s": float(np.median([r["wall_s"] for r in rs])),
+            "median_cpu_s": float(np.median([r["cpu_s"] for r in rs])),
+            "exit_codes": sorted({r["rc"] for r in rs}),
+        }
+    return out
+
+
 def observer_cost(quick: bool) -> dict:
     """A processes run watched by a slow and a stuck third-party subscriber against the same run
     unwatched (docs/runtime.md, "Observers never hold a run back"): ``pairs`` alternating pairs
@@ -739,6 +783,7 @@ def run_bench(quick: bool, out: Path) -> dict:
     )
     res["magnet_models"] = _attempt("magnet models", magnet_model_cost, quick)
     res["sweep"] = _attempt("sweep", sweep_rate, quick)
+    res["startup"] = _attempt("start-up", startup_times, quick)
     res["observers"] = _attempt("observers", observer_cost, quick)
     res["speed_probe_after_ms"] = speed_probe_ms()
     res["bench_wall_s"] = time.perf_counter() - t_start
@@ -1316,6 +1361,34 @@ def _md_sweep(sw: dict) -> list[str]:
     return L
 
 
+def _md_startup(su: dict) -> list[str]:
+    if not su.get("cases"):
+        return ["", "## Start-up", "", f"not measured: {_status(su)}"]
+    L = [
+        "",
+        f"## Start-up: a whole `maglev run` of {su['duration_s']:g} s at {SPEED_KMH:g} km/h "
+        f"({su['rounds']} rounds, the cases alternating)",
+        "",
+        "| command | wall s, median (all) | CPU s, median (all processes) | exit codes |",
+        "|---|---|---|---|",
+    ]
+    for label, c in su["cases"].items():
+        walls = ", ".join(f"{w:.2f}" for w in c["wall_s"])
+        cpus = ", ".join(f"{x:.2f}" for x in c["cpu_s"])
+        codes = ", ".join(str(x) for x in c["exit_codes"])
+        L.append(
+            f"| {label} | {c['median_wall_s']:.2f} ({walls}) | {c['median_cpu_s']:.2f} ({cpus}) "
+            f"| {codes} |"
+        )
+    L.append(
+        "\nFrom the command's start to its exit: imports, models, the run, the bag and "
+        "`summary.json`. Forked: the launcher imports the node executables and runs the "
+        "scenario's first two steps once, then forks every process of the run "
+        "(`maglev_app.fork_start`); exec'd: each process is its own `python -m` executable."
+    )
+    return L
+
+
 def _md_observers(ob: dict) -> list[str]:
     if not ob.get("pairs"):
         return ["", "## Observers", "", f"not measured: {_status(ob)}"]
@@ -1384,6 +1457,7 @@ def render_markdown(r: dict) -> str:
         + _md_baseline(r)
         + _md_magnet_models(r)
         + _md_sweep(r.get("sweep") or {})
+        + _md_startup(r.get("startup") or {})
         + _md_observers(r.get("observers") or {})
     )
     L += ["", f"Benchmark wall time: {r['bench_wall_s']:.0f} s.", ""]

@@ -45,6 +45,7 @@ DIST = {
     "matplotlib": "matplotlib",
     "xxhash": "xxhash",
     "foxglove": "foxglove-sdk",
+    "setproctitle": "setproctitle",
 }
 #: optional imports: only where the named package is installed (guarded, never declared)
 OPTIONAL = {"rclpy", "rosidl_runtime_py"}
@@ -55,6 +56,7 @@ ROSDEP = {
     "numba": "python3-numba",
     "PyYAML": "python3-yaml",
     "matplotlib": "python3-matplotlib",
+    "setproctitle": "python3-setproctitle",
 }
 
 

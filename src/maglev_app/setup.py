@@ -42,6 +42,8 @@ setup(
         "matplotlib>=3.8,<4",
         # maglev foxglove: the Foxglove WebSocket server (0.x: its API moves between minors)
         "foxglove-sdk>=0.30,<0.31",
+        # a forked node process shows its own command line (maglev_app.fork_start)
+        "setproctitle>=1.3,<2",
     ],
     extras_require={"test": ["pytest"]},
     zip_safe=True,

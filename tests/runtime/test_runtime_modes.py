@@ -26,8 +26,10 @@ CONTROL = "/maglev/run_control"
 TIMING_TOPICS = {"/diagnostics", CONTROL}
 
 
-def _runs(tmp_path_factory, fields, router_port_name, layout="per-node"):
-    """The scenario in every mode; ``layout``: the processes run's launch layout."""
+def _runs(tmp_path_factory, fields, router_port_name, layout="per-node", start="fork"):
+    """The scenario in every mode; ``layout``: the processes run's launch layout, ``start``: how
+    its processes start (``--start-method``).
+    """
     from runtime_util import free_port
 
     base = tmp_path_factory.mktemp(router_port_name)
@@ -36,6 +38,7 @@ def _runs(tmp_path_factory, fields, router_port_name, layout="per-node"):
     for mode in ("processes", "single", "direct"):
         extra = (
             ("--zenoh-router", f"tcp/127.0.0.1:{free_port()}", "--layout", layout)
+            + ("--start-method", start)
             if mode == "processes"
             else ("--record",)
             if mode == "direct"
@@ -53,7 +56,8 @@ def stable_runs(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def unstable_runs(tmp_path_factory):
-    return _runs(tmp_path_factory, UNSTABLE, "unstable")
+    # processes exec'd as `python -m <executable>` (the others are forked from the launcher)
+    return _runs(tmp_path_factory, UNSTABLE, "unstable", start="exec")
 
 
 #: the stable scenario with a computation delay of two steps (the default is one), noisy,
@@ -209,6 +213,7 @@ def test_unstable_run_stops_with_the_cause_in_every_mode(unstable_runs):
         assert p.returncode == 1, f"{mode}: rc {p.returncode}\n{p.stderr[-3000:]}"
         assert "unstable" in p.stderr
     run, sa = _assert_bus_runs_identical(unstable_runs)
+    assert _summary(unstable_runs["processes"][1])["layout"]["start_method"] == "exec"
     sd = _summary(unstable_runs["direct"][1])
     assert sa["stable"] is False and sa["status"] == "unstable"
     assert (
@@ -236,6 +241,7 @@ def test_delayed_run_processes_equals_single_equals_direct(delayed_runs, stable_
         assert p.returncode == 0, f"{mode}: rc {p.returncode}\n{p.stderr[-3000:]}"
     run, sa = _assert_bus_runs_identical(delayed_runs)
     sp = _summary(delayed_runs["processes"][1])
+    assert sp["layout"]["start_method"] == "fork"
     assert sp["layout"]["processes"] == [
         ["sim_clock", "guideway_node", "vehicle_node"],
         ["controller_node_0", "controller_node_1", "controller_node_2"],

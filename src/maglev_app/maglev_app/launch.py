@@ -17,6 +17,7 @@ from typing import Callable
 
 import yaml
 
+from maglev_app.fork_start import START_METHODS, ForkedProcess, fork_unsafe, preload
 from maglev_app.layout import Layout, parse_layout
 from maglev_cosim import bringup
 from maglev_cosim.scenario import Scenario
@@ -205,20 +206,26 @@ def _read_counters(log: Path) -> dict[str, dict]:
 
 
 class _Processes:
-    """The OS processes of a run, each logging to ``log_dir/<name>.log``."""
+    """The OS processes of a run, each logging to ``log_dir/<name>.log``; started as
+    ``start_method`` says (:mod:`maglev_app.fork_start`).
+    """
 
-    def __init__(self, log_dir: Path, extra: list[str]) -> None:
-        self.log_dir, self.extra = log_dir, extra
-        self.procs: dict[str, subprocess.Popen] = {}
+    def __init__(self, log_dir: Path, extra: list[str], start_method: str = "exec") -> None:
+        self.log_dir, self.extra, self.start_method = log_dir, extra, start_method
+        self.procs: dict[str, subprocess.Popen | ForkedProcess] = {}
         self._logs = {}
         self._env = run_environment(dict(os.environ, PYTHONUNBUFFERED="1"))
 
-    def start(self, name: str, cmd: list[str]) -> subprocess.Popen:
-        self._logs[name] = open(self.log_dir / f"{name}.log", "wb")
+    def start(self, name: str, cmd: list[str]) -> subprocess.Popen | ForkedProcess:
+        self._logs[name] = log = open(self.log_dir / f"{name}.log", "wb")
+        cmd = cmd + self.extra
+        if self.start_method == "fork":  # cmd is [python, "-m", module, *args]
+            self.procs[name] = ForkedProcess(cmd, cmd[2], cmd[3:], log.fileno(), self._env)
+            return self.procs[name]
         # own session: a terminal's Ctrl-C reaches only us, and we stop the run in order
         self.procs[name] = subprocess.Popen(
-            cmd + self.extra,
-            stdout=self._logs[name],
+            cmd,
+            stdout=log,
             stderr=subprocess.STDOUT,
             env=self._env,
             start_new_session=True,
@@ -415,6 +422,7 @@ def run_processes(
     record: RecordPlan = RECORD_ALL,
     realtime: bool = False,
     layout: str = "per-node",
+    start_method: str = "fork",
 ) -> LaunchResult:
     """The nodes as OS processes over Zenoh; the sim clock (with the recorder) first.
 
@@ -424,7 +432,12 @@ def run_processes(
     ``scripts/start_node.sh``; the clock waits ``discovery_timeout_s`` for them).
     ``on_started(pids)`` is called once every process is started ({name: pid}).
     ``zenoh_express``: send each sample at once instead of letting Zenoh batch them.
+    ``start_method``: "fork" (the processes are forked from this one after it imported their
+    executables and ran the scenario's first two steps; "exec" where forking is unsafe here,
+    :mod:`maglev_app.fork_start`) or "exec" (each process is ``python -m <executable>``).
     """
+    if start_method not in START_METHODS:
+        raise ValueError(f"start_method: {start_method!r}; allowed: {list(START_METHODS)}")
     parse_tcp_endpoint(router)
     sc = bringup.resolved(sc)
     shape = bringup.validate(sc)
@@ -433,7 +446,11 @@ def run_processes(
     scen = write_scenario(sc, out)
     log_dir = log_dir or out / "logs"
     log_dir.mkdir(parents=True, exist_ok=True)
-    ps = _Processes(log_dir, _zenoh_args(zenoh_express, zenoh_config))
+    if start_method == "fork" and fork_unsafe() is None:
+        preload(sorted(set(NODE_EXECUTABLES.values())), sc)
+    else:
+        start_method = "exec"
+    ps = _Processes(log_dir, _zenoh_args(zenoh_express, zenoh_config), start_method)
     result_file = out / "clock_result.json"
     clock_extra = _clock_args(out, result_file, stall_timeout_s, discovery_timeout_s, overwrite)
     clock_extra += record.args() + (["--realtime"] if realtime else [])
@@ -462,5 +479,5 @@ def run_processes(
         res, launcher_error, interrupted_by, clock.returncode if clock else None, log_dir
     )
     result = _processes_result(res, status, err, shape, wall, out, ps)
-    result.layout = lay.record()
+    result.layout = dict(lay.record(), start_method=start_method)
     return result

@@ -150,6 +150,14 @@ def _add_bringup_options(p: argparse.ArgumentParser) -> None:
         "intra-process delivery inside each) or a layout YAML file (docs/runtime.md)",
     )
     p.add_argument(
+        "--start-method",
+        choices=("fork", "exec"),
+        default="fork",
+        help="processes mode: fork (default) every process from this one once it has imported "
+        "the node executables and loaded their kernels, or exec each as its own `python -m` "
+        "executable (docs/runtime.md)",
+    )
+    p.add_argument(
         "--external",
         action="append",
         default=[],
@@ -363,6 +371,7 @@ def run_bus(
             record=plan,
             realtime=args.realtime,
             layout=args.layout,
+            start_method=args.start_method,
         )
     if res.mcap.exists():
         summ = summary_from_mcap(res.mcap)

@@ -1,0 +1,184 @@
+"""Node processes forked from the launcher: a run's processes start without re-importing.
+
+Each node process of a ``--mode processes`` run used to start as ``python -m <executable>``:
+~1.5 s of CPU before its first step (imports ~1.0 s, numba's cache ~0.3 s, its role ~0.1 s), six
+or seven of them on two cores, so a 0.1 s run took ~7 s.  With ``start_method="fork"`` (the
+launcher's default) the launcher imports the node executables once, runs two steps of the
+scenario directly (numba loads every kernel, the MPC designs land in their cache) and forks
+every process of the run from that state: a child runs its executable's ``main`` with the
+arguments it would have had on its command line, so it is the same program with the same
+arguments (the numbers are those of an exec'd process, tested bit for bit).
+
+What a child gets, as ``subprocess.Popen(..., start_new_session=True)`` would give it: a session
+of its own, stdin from ``/dev/null``, stdout and stderr into its log, no other inherited file
+descriptor, the run's environment, default signal handlers, and the command line it would have
+had as its process title (``/proc/<pid>/cmdline``, what ``ps`` and the tests read; via
+``setproctitle``).  It ends with ``os._exit`` and its main's exit code (1 for an uncaught
+exception, whose traceback is in its log), and is the launcher's own child:
+:class:`ForkedProcess` has the part of ``Popen``'s interface the launcher uses (``pid``,
+``poll``, ``wait``, ``send_signal``, ``terminate``, ``kill``, ``returncode``).
+
+Forking is safe only where no other Python thread runs: :func:`fork_unsafe` says why not, and
+the launcher then starts the processes by ``exec`` (also ``--start-method exec``).  The native
+thread pools that numpy's and scipy's OpenBLAS start at import handle ``fork`` themselves.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import gc
+import importlib
+import io
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+import traceback
+from typing import Sequence
+
+import setproctitle
+
+#: how a run's processes are started: forked from the launcher, or exec'd executables
+START_METHODS = ("fork", "exec")
+_POLL_S = 0.005
+
+
+def fork_unsafe() -> str | None:
+    """None where forking this process is safe, else why not (another Python thread runs)."""
+    if not hasattr(os, "fork"):
+        return "this platform has no fork"
+    others = [t.name for t in threading.enumerate() if t is not threading.main_thread()]
+    if others:
+        return f"Python threads run in the launcher: {', '.join(others)}"
+    return None
+
+
+def preload(modules: Sequence[str], scenario=None) -> None:
+    """Import ``modules`` and, for ``scenario`` (a :class:`maglev_cosim.scenario.Scenario`), run
+    its first two steps directly: every compiled kernel is loaded and its MPC designs are cached
+    before the children are forked.  Then what exists moves to the garbage collector's permanent
+    generation (``gc.freeze``), so no child's collections touch (and copy) the shared pages.
+
+    The warm-up computes nothing a child uses but the cached designs, which are deep-copied and
+    bit for bit those of a fresh design (:func:`maglev_control.design.design_mpc_group`).  A
+    scenario that cannot be run is not an error here: the children report it.
+    """
+    for m in modules:
+        importlib.import_module(m)
+    if scenario is not None:
+        from maglev_cosim.bringup import resolved
+        from maglev_cosim.scheduler import run_single
+
+        try:
+            sc = resolved(scenario)
+            h = sc.step_s if sc.step_s else 1e-3
+            run_single(dataclasses.replace(sc, duration_s=2.0 * h), keep_series=False)
+        except Exception:  # noqa: BLE001 - the children start the run and report its errors
+            pass
+    gc.collect()
+    gc.freeze()
+
+
+class ForkedProcess:
+    """A child forked from this process that runs ``module.main(args)``; a ``Popen`` to the
+    launcher.
+
+    Parameters
+    ----------
+    cmd : the command line the process would have had (``python -m module *args``): its title
+    module : the executable's module (it has ``main(argv) -> int``); imported in the child
+    args : its arguments
+    log_fd : file descriptor of its log (stdout and stderr)
+    env : its environment
+    """
+
+    def __init__(
+        self, cmd: list[str], module: str, args: list[str], log_fd: int, env: dict[str, str]
+    ) -> None:
+        self.args = cmd
+        self.returncode: int | None = None
+        sys.stdout.flush()
+        sys.stderr.flush()
+        pid = os.fork()
+        if pid == 0:  # pragma: no cover - the child; covered by the runs that use it
+            _child(cmd, module, args, log_fd, env)
+        self.pid = pid
+
+    def poll(self) -> int | None:
+        """The exit code once the child has ended (negative: killed by that signal), else None."""
+        if self.returncode is None:
+            try:
+                pid, status = os.waitpid(self.pid, os.WNOHANG)
+            except ChildProcessError:  # reaped elsewhere: the code is unknown
+                self.returncode = -1
+                return self.returncode
+            if pid:
+                self.returncode = os.waitstatus_to_exitcode(status)
+        return self.returncode
+
+    def wait(self, timeout: float | None = None) -> int:
+        """Wait for the child's end (at most ``timeout`` s: else ``subprocess.TimeoutExpired``)."""
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while self.poll() is None:
+            if deadline is not None and time.monotonic() >= deadline:
+                raise subprocess.TimeoutExpired(self.args, timeout)
+            time.sleep(_POLL_S)
+        return self.returncode
+
+    def send_signal(self, sig: int) -> None:
+        if self.poll() is None:
+            os.kill(self.pid, sig)
+
+    def terminate(self) -> None:
+        self.send_signal(signal.SIGTERM)
+
+    def kill(self) -> None:
+        self.send_signal(signal.SIGKILL)
+
+
+def _unbuffered(fd: int) -> io.TextIOWrapper:
+    return io.TextIOWrapper(
+        io.FileIO(fd, "w", closefd=False), line_buffering=True, write_through=True
+    )
+
+
+def _child(cmd: list[str], module: str, args: list[str], log_fd: int, env: dict) -> None:
+    """The forked child: become the process ``cmd`` would have started, run its main, exit."""
+    code = 1
+    try:
+        os.setsid()
+        null = os.open(os.devnull, os.O_RDONLY)
+        os.dup2(null, 0)
+        os.dup2(log_fd, 1)
+        os.dup2(log_fd, 2)
+        os.closerange(3, os.sysconf("SC_OPEN_MAX"))
+        # new text streams on fds 0-2 (the inherited ones may be a caller's replacements, e.g.
+        # pytest's capture), unbuffered as with PYTHONUNBUFFERED: nothing waits in a buffer
+        sys.stdin = sys.__stdin__ = open(0, closefd=False)
+        sys.stdout = sys.__stdout__ = _unbuffered(1)
+        sys.stderr = sys.__stderr__ = _unbuffered(2)
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        # the title first: setproctitle takes its room from the environment's original memory
+        setproctitle.setproctitle(" ".join(cmd))
+        os.environ.clear()
+        os.environ.update(env)
+        sys.argv = [module, *args]
+        code = importlib.import_module(module).main(list(args))
+    except SystemExit as exc:
+        code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+        if isinstance(exc.code, str):
+            print(exc.code, file=sys.stderr)
+    except KeyboardInterrupt:
+        code = 130
+    except BaseException:  # noqa: BLE001 - a crash ends this process with code 1, logged
+        traceback.print_exc()
+        code = 1
+    finally:
+        try:
+            sys.stdout.flush()
+            sys.stderr.flush()
+        finally:
+            os._exit(code if isinstance(code, int) else 1)

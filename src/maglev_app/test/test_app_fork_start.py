@@ -1,0 +1,143 @@
+"""maglev_app.fork_start: a forked child is the process its command line would have started."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import threading
+import time
+
+import pytest
+
+from maglev_app import fork_start as F
+
+#: an executable for the children: reports what it sees, then does what argv[0] says
+EXE = textwrap.dedent(
+    """
+    import json, os, sys, time
+
+    def main(argv):
+        what = argv[0]
+        open_fds = sorted(int(f) for f in os.listdir("/proc/self/fd"))
+        print(json.dumps({
+            "argv": argv,
+            "sys_argv": sys.argv,
+            "sid_is_pid": os.getsid(0) == os.getpid(),
+            "env": os.environ.get("FORK_START_TEST"),
+            "other": os.environ.get("FORK_START_OTHER"),
+            "fds": open_fds,
+            "cmdline": open("/proc/self/cmdline", "rb").read().decode(),
+            "stdin": os.read(0, 10).decode(),
+        }))
+        print("to stderr", file=sys.stderr)
+        if what == "raise":
+            raise RuntimeError("boom in main")
+        if what == "exit":
+            sys.exit(int(argv[1]))
+        if what == "sleep":
+            time.sleep(float(argv[1]))
+        return int(argv[1]) if len(argv) > 1 else 0
+    """
+)
+
+
+@pytest.fixture
+def exe(tmp_path, monkeypatch):
+    mod = tmp_path / "fork_start_exe.py"
+    mod.write_text(EXE)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    return "fork_start_exe"
+
+
+def _start(tmp_path, module, args, env=None):
+    log = open(tmp_path / "child.log", "wb")
+    cmd = [sys.executable, "-m", module, *args]
+    try:
+        return F.ForkedProcess(cmd, module, list(args), log.fileno(), env or {}), cmd
+    finally:
+        log.close()  # the child has its own copy
+
+
+def _report(tmp_path):
+    text = (tmp_path / "child.log").read_text()
+    return json.loads(text.splitlines()[0]), text
+
+
+def test_a_child_runs_main_with_its_arguments_title_session_env_and_log(tmp_path, exe):
+    keep = os.open(os.devnull, os.O_RDONLY)  # an fd of ours the child must not inherit
+    try:
+        p, cmd = _start(tmp_path, exe, ["code", "7"], env={"FORK_START_TEST": "yes"})
+        assert p.wait(timeout=30) == 7 and p.returncode == 7 and p.poll() == 7
+    finally:
+        os.close(keep)
+    rep, text = _report(tmp_path)
+    assert rep["argv"] == ["code", "7"] and rep["sys_argv"] == [exe, "code", "7"]
+    assert rep["sid_is_pid"] is True  # a session of its own
+    assert rep["env"] == "yes" and rep["other"] is None  # exactly the given environment
+    assert rep["stdin"] == ""  # /dev/null
+    assert max(rep["fds"]) <= 3, rep["fds"]  # 0-2 and the listing's own descriptor
+    assert rep["cmdline"].rstrip("\0") == " ".join(cmd)  # what ps and /proc show
+    assert "to stderr" in text  # stderr in the log too
+
+
+@pytest.mark.parametrize(
+    "args,code,logged",
+    [(["raise"], 1, "RuntimeError: boom in main"), (["exit", "3"], 3, "to stderr")],
+)
+def test_an_exception_or_sys_exit_in_main_is_the_exit_code(tmp_path, exe, args, code, logged):
+    p, _ = _start(tmp_path, exe, args)
+    assert p.wait(timeout=30) == code
+    assert logged in (tmp_path / "child.log").read_text()
+
+
+def test_a_signal_ends_a_child_as_popen_reports_it_and_wait_times_out(tmp_path, exe):
+    p, cmd = _start(tmp_path, exe, ["sleep", "30"])
+    with pytest.raises(subprocess.TimeoutExpired):
+        p.wait(timeout=0.2)
+    assert p.poll() is None
+    p.terminate()  # the default action of SIGTERM: no handler of the launcher's is inherited
+    assert p.wait(timeout=30) == -signal.SIGTERM
+    p.kill()  # after the end: nothing happens
+    assert p.returncode == -signal.SIGTERM
+
+
+def test_fork_is_refused_while_another_python_thread_runs():
+    # (pytest's plugins may run threads of their own here: only ours is asserted)
+    stop = threading.Event()
+    t = threading.Thread(target=stop.wait, name="busy-helper")
+    t.start()
+    try:
+        why = F.fork_unsafe()
+        assert why is not None and "busy-helper" in why
+    finally:
+        stop.set()
+        t.join()
+
+
+def test_preload_imports_freezes_and_survives_a_bad_scenario():
+    from maglev_cosim.scenario import Scenario
+
+    before = len(sys.modules)
+    # a scenario that cannot run (the check happens in the children, which report it)
+    F.preload(["json"], Scenario(speed_kmh=600.0, duration_s=0.01, step_s=0.01))
+    assert len(sys.modules) >= before and F.gc.get_freeze_count() > 0
+    F.gc.unfreeze()
+
+
+def test_run_processes_rejects_an_unknown_start_method(tmp_path):
+    from maglev_app.launch import run_processes
+    from maglev_cosim.scenario import Scenario
+
+    with pytest.raises(ValueError, match="start_method.*allowed.*fork.*exec"):
+        run_processes(Scenario(duration_s=0.01), tmp_path / "o", start_method="spawn")
+
+
+def test_wait_returns_at_once_for_an_ended_child(tmp_path, exe):
+    p, _ = _start(tmp_path, exe, ["code", "0"])
+    t0 = time.monotonic()
+    assert p.wait(timeout=30) == 0
+    assert p.wait(timeout=0) == 0 and time.monotonic() - t0 < 30
