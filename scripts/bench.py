@@ -1508,6 +1508,29 @@ def _limits(r: dict) -> list[str]:
             "so the "
             "overhead is the per-message CPU of every process queued on two cores."
         )
+    su = (r.get("startup") or {}).get("cases") or {}
+    if su:
+        fork, exe = su.get("processes, forked (default)"), su.get("processes, exec'd")
+        direct_su = su.get("direct")
+        best = min(c["median_wall_s"] for c in su.values())
+        L.append(
+            "- **Start-up: a short run should start in well under a second: "
+            f"{'met' if best < 1.0 else 'not met'}** "
+            + (
+                f"(a whole 0.1 s `--mode direct` run {direct_su['median_wall_s']:.2f} s"
+                if direct_su
+                else "("
+            )
+            + (
+                f", `--mode processes` {fork['median_wall_s']:.2f} s forked against "
+                f"{exe['median_wall_s']:.2f} s exec'd"
+                if fork and exe
+                else ""
+            )
+            + "). What is left is mostly the `maglev` process's own imports (~1.2 s: scipy.signal "
+            "for the summary's comfort filter ~0.6 s, numba, scipy.linalg, zenoh) and each "
+            "process building its models; the forked processes no longer import or load kernels."
+        )
     tl = r.get("scaling_track_length", [])
     if len(tl) == 2 and all("peak_rss_mb" in c for c in tl):
         rel = tl[1]["peak_rss_mb"] / tl[0]["peak_rss_mb"] - 1.0

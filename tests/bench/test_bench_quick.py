@@ -37,6 +37,7 @@ def test_bench_quick_writes_results(tmp_path):
         "handover",
         "sweep",
         "observers",
+        "startup",
         "targets",
     ):
         assert key in res, key
@@ -51,6 +52,9 @@ def test_bench_quick_writes_results(tmp_path):
     } <= set(res["reference"])
     assert res["sweep"]["single"]["statuses"] == ["completed"], res["sweep"]
     assert res["observers"]["pairs"][0]["statuses"] == ["completed"] * 2, res["observers"]
+    su = res["startup"]["cases"]
+    assert [c["exit_codes"] for c in su.values()] == [[0]] * 4, su
+    assert all(c["median_wall_s"] > 0 and c["median_cpu_s"] > 0 for c in su.values()), su
     ho = res["handover"]
     assert ho["alone_compute_us"] > 0 and ho["blocking"]["step_us"] > 0, ho
     # the direct scheduler must run (the bus runs may fail and are then reported, not raised)
@@ -80,3 +84,4 @@ def test_bench_quick_writes_results(tmp_path):
     assert mm["ratio_vehicle"] > 1 and mm["fine"]["vehicle_us_per_step"] > 0, mm
     md = (tmp_path / "README.md").read_text()
     assert "| CPU |" in md and "Real-time factor" in md and "fine / coarse" in md
+    assert "## Start-up" in md and "processes, forked (default)" in md

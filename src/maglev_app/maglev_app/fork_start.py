@@ -18,9 +18,10 @@ exception, whose traceback is in its log), and is the launcher's own child:
 :class:`ForkedProcess` has the part of ``Popen``'s interface the launcher uses (``pid``,
 ``poll``, ``wait``, ``send_signal``, ``terminate``, ``kill``, ``returncode``).
 
-Forking is safe only where no other Python thread runs: :func:`fork_unsafe` says why not, and
-the launcher then starts the processes by ``exec`` (also ``--start-method exec``).  The native
-thread pools that numpy's and scipy's OpenBLAS start at import handle ``fork`` themselves.
+Forking is safe only where no other thread runs that a child would need (another Python
+thread, a Zenoh session's runtime): :func:`fork_unsafe` says why not, and the launcher then
+starts the processes by ``exec`` (also ``--start-method exec``).  The idle native thread pools
+that numpy's and scipy's OpenBLAS start at import handle ``fork`` themselves.
 """
 
 from __future__ import annotations
@@ -46,13 +47,33 @@ _POLL_S = 0.005
 
 
 def fork_unsafe() -> str | None:
-    """None where forking this process is safe, else why not (another Python thread runs)."""
+    """None where forking this process is safe, else why not.
+
+    Unsafe: another Python thread runs, or a native thread with a name of its own (a Zenoh
+    session opened here starts its runtime's ``app-0``, ``rx-0``, ... threads, which a child
+    would lack while it inherits their state).  Unnamed native threads, which carry the
+    process's own name, are the idle pools of OpenBLAS (numpy, scipy), safe across ``fork``.
+    """
     if not hasattr(os, "fork"):
         return "this platform has no fork"
     others = [t.name for t in threading.enumerate() if t is not threading.main_thread()]
     if others:
         return f"Python threads run in the launcher: {', '.join(others)}"
+    named = _named_native_threads()
+    if named:
+        return f"native threads run in the launcher: {', '.join(named)}"
     return None
+
+
+def _named_native_threads() -> list[str]:
+    """Names of this process's threads other than the process's own name (Linux /proc)."""
+    task = f"/proc/{os.getpid()}/task"
+    try:
+        own = open(f"/proc/{os.getpid()}/comm").read().strip()
+        names = [open(f"{task}/{t}/comm").read().strip() for t in os.listdir(task)]
+    except OSError:  # no /proc: nothing to tell
+        return []
+    return sorted(n for n in names if n != own)
 
 
 def preload(modules: Sequence[str], scenario=None) -> None:

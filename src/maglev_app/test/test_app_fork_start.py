@@ -141,3 +141,33 @@ def test_wait_returns_at_once_for_an_ended_child(tmp_path, exe):
     t0 = time.monotonic()
     assert p.wait(timeout=30) == 0
     assert p.wait(timeout=0) == 0 and time.monotonic() - t0 < 30
+
+
+def test_fork_is_refused_once_a_zenoh_session_runs_here():
+    """A session's runtime threads would be missing in a child (which inherits their state)."""
+    code = textwrap.dedent(
+        """
+        import json
+        import zenoh
+        from maglev_app import fork_start as F
+        before = F.fork_unsafe()
+        conf = zenoh.Config()
+        for k, v in (
+            ("mode", '"peer"'),
+            ("listen/endpoints", "[]"),
+            ("connect/endpoints", "[]"),
+            ("scouting/multicast/enabled", "false"),
+            ("scouting/gossip/enabled", "false"),
+        ):
+            conf.insert_json5(k, v)
+        s = zenoh.open(conf)
+        after = F.fork_unsafe()
+        s.close()
+        print(json.dumps([before, after]))
+        """
+    )
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0, p.stderr[-2000:]
+    before, after = json.loads(p.stdout.splitlines()[-1])
+    assert before is None  # imports alone (numpy's and scipy's OpenBLAS pools): safe
+    assert after is not None and "native threads" in after, after
