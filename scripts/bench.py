@@ -416,6 +416,7 @@ def launch_run(
         "wall_incl_start_s": total,
         "rtf": sim / res.wall_time_s if res.wall_time_s else None,
         "n_processes": (len(res.processes) + 1) if res.processes else 1,
+        "start_method": (res.layout or {}).get("start_method") if mode != "single" else None,
         "counters": _jsonable(res.counters),
         "recorded_messages": recorded,
         "clock_cpu_s": (res.clock or {}).get("cpu_s"),

@@ -49,6 +49,8 @@ def _children(pid: int) -> dict[int, str]:
         except (OSError, IndexError, ValueError):
             continue
         args = [a.decode() for a in cmd if a]
+        if len(args) == 1:  # a forked process: its title is its command line in one string
+            args = args[0].split()
         name = next((a.rsplit(".", 1)[-1] for a in args if a.startswith("maglev_nodes.")), None)
         if name is None:
             continue

@@ -27,9 +27,13 @@ that numpy's and scipy's OpenBLAS start at import handle ``fork`` themselves.
 from __future__ import annotations
 
 import dataclasses
+import faulthandler
+import fcntl
+import functools
 import gc
 import importlib
 import io
+import json
 import os
 import signal
 import subprocess
@@ -43,6 +47,7 @@ import setproctitle
 
 #: how a run's processes are started: forked from the launcher, or exec'd executables
 START_METHODS = ("fork", "exec")
+_STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
 _POLL_S = 0.005
 
 
@@ -66,21 +71,27 @@ def fork_unsafe() -> str | None:
 
 
 def _named_native_threads() -> list[str]:
-    """Names of this process's threads other than the process's own name (Linux /proc)."""
+    """Names of this process's threads other than the process's own (Linux /proc): the main
+    thread's, or the executable's, which the pools started before a rename of the main thread
+    (e.g. by pytest-xdist) still carry.
+    """
     task = f"/proc/{os.getpid()}/task"
     try:
-        own = open(f"/proc/{os.getpid()}/comm").read().strip()
+        own = {open(f"/proc/{os.getpid()}/comm").read().strip()}
         names = [open(f"{task}/{t}/comm").read().strip() for t in os.listdir(task)]
     except OSError:  # no /proc: nothing to tell
         return []
-    return sorted(n for n in names if n != own)
+    own.add(os.path.basename(sys.executable)[:15])
+    return sorted(n for n in names if n not in own)
 
 
 def preload(modules: Sequence[str], scenario=None) -> None:
     """Import ``modules`` and, for ``scenario`` (a :class:`maglev_cosim.scenario.Scenario`), run
     its first two steps directly: every compiled kernel is loaded and its MPC designs are cached
-    before the children are forked.  Then what exists moves to the garbage collector's permanent
-    generation (``gc.freeze``), so no child's collections touch (and copy) the shared pages.
+    before the children are forked.  At the first call in a process, what exists then moves to
+    the garbage collector's permanent generation (``gc.freeze``), so no child's collections
+    touch (and copy) the shared pages; later calls freeze nothing, and a scenario warmed once in
+    this process is not run again.
 
     The warm-up computes nothing a child uses but the cached designs, which are deep-copied and
     bit for bit those of a fresh design (:func:`maglev_control.design.design_mpc_group`).  A
@@ -89,15 +100,27 @@ def preload(modules: Sequence[str], scenario=None) -> None:
     for m in modules:
         importlib.import_module(m)
     if scenario is not None:
-        from maglev_cosim.bringup import resolved
-        from maglev_cosim.scheduler import run_single
+        _warm(json.dumps(scenario.to_dict(), sort_keys=True, default=str))
+    _freeze_once()
 
-        try:
-            sc = resolved(scenario)
-            h = sc.step_s if sc.step_s else 1e-3
-            run_single(dataclasses.replace(sc, duration_s=2.0 * h), keep_series=False)
-        except Exception:  # noqa: BLE001 - the children start the run and report its errors
-            pass
+
+@functools.lru_cache(maxsize=16)
+def _warm(scenario_json: str) -> None:
+    """The first two steps of the scenario ``Scenario.to_dict`` gave as ``scenario_json``."""
+    from maglev_cosim.bringup import resolved
+    from maglev_cosim.scenario import Scenario
+    from maglev_cosim.scheduler import run_single
+
+    try:
+        sc = resolved(Scenario.from_dict(json.loads(scenario_json)))
+        h = sc.step_s if sc.step_s else 1e-3
+        run_single(dataclasses.replace(sc, duration_s=2.0 * h), keep_series=False)
+    except Exception:  # noqa: BLE001 - the children start the run and report its errors
+        pass
+
+
+@functools.cache
+def _freeze_once() -> None:
     gc.collect()
     gc.freeze()
 
@@ -122,9 +145,14 @@ class ForkedProcess:
         self.returncode: int | None = None
         sys.stdout.flush()
         sys.stderr.flush()
-        pid = os.fork()
-        if pid == 0:  # pragma: no cover - the child; covered by the runs that use it
-            _child(cmd, module, args, log_fd, env)
+        # a stop signal between the fork and the child's own handlers waits for them
+        held = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
+        try:
+            pid = os.fork()
+            if pid == 0:  # pragma: no cover - the child; covered by the runs that use it
+                _child(cmd, module, args, log_fd, env, held)
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, held)
         self.pid = pid
 
     def poll(self) -> int | None:
@@ -132,8 +160,8 @@ class ForkedProcess:
         if self.returncode is None:
             try:
                 pid, status = os.waitpid(self.pid, os.WNOHANG)
-            except ChildProcessError:  # reaped elsewhere: the code is unknown
-                self.returncode = -1
+            except ChildProcessError:  # reaped already (SIGCHLD ignored): as Popen, code 0
+                self.returncode = 0
                 return self.returncode
             if pid:
                 self.returncode = os.waitstatus_to_exitcode(status)
@@ -150,7 +178,10 @@ class ForkedProcess:
 
     def send_signal(self, sig: int) -> None:
         if self.poll() is None:
-            os.kill(self.pid, sig)
+            try:
+                os.kill(self.pid, sig)
+            except ProcessLookupError:  # ended just now: as Popen, nothing to do
+                pass
 
     def terminate(self) -> None:
         self.send_signal(signal.SIGTERM)
@@ -159,47 +190,86 @@ class ForkedProcess:
         self.send_signal(signal.SIGKILL)
 
 
-def _unbuffered(fd: int) -> io.TextIOWrapper:
+def _unbuffered(fd: int, errors: str = "strict") -> io.TextIOWrapper:
     return io.TextIOWrapper(
-        io.FileIO(fd, "w", closefd=False), line_buffering=True, write_through=True
+        io.FileIO(fd, "w", closefd=False),
+        line_buffering=True,
+        write_through=True,
+        errors=errors,
     )
 
 
-def _child(cmd: list[str], module: str, args: list[str], log_fd: int, env: dict) -> None:
+def _default_signals() -> None:
+    """Every signal with a Python handler (the launcher's) back to Python's default."""
+    for sig in signal.valid_signals():
+        try:
+            handler = signal.getsignal(sig)
+        except (OSError, ValueError):
+            continue
+        if callable(handler) and handler is not signal.default_int_handler:
+            signal.signal(sig, signal.SIG_DFL)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
+def _child(cmd: list[str], module: str, args: list[str], log_fd: int, env: dict, held) -> None:
     """The forked child: become the process ``cmd`` would have started, run its main, exit."""
-    code = 1
+    code: int = 1
     try:
         os.setsid()
+        if log_fd <= 2:  # fds 0-2 were closed in the launcher: keep the log clear of them
+            log_fd = fcntl.fcntl(log_fd, fcntl.F_DUPFD, 3)
         null = os.open(os.devnull, os.O_RDONLY)
         os.dup2(null, 0)
         os.dup2(log_fd, 1)
         os.dup2(log_fd, 2)
+        fault = faulthandler.is_enabled()
+        faulthandler.disable()  # it may write to a descriptor closed next
         os.closerange(3, os.sysconf("SC_OPEN_MAX"))
         # new text streams on fds 0-2 (the inherited ones may be a caller's replacements, e.g.
-        # pytest's capture), unbuffered as with PYTHONUNBUFFERED: nothing waits in a buffer
+        # pytest's capture), unbuffered as with PYTHONUNBUFFERED, stderr as Python's own
         sys.stdin = sys.__stdin__ = open(0, closefd=False)
         sys.stdout = sys.__stdout__ = _unbuffered(1)
-        sys.stderr = sys.__stderr__ = _unbuffered(2)
-        signal.signal(signal.SIGINT, signal.default_int_handler)
-        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        sys.stderr = sys.__stderr__ = _unbuffered(2, "backslashreplace")
+        if fault:
+            faulthandler.enable(sys.stderr)
+        _default_signals()
+        signal.pthread_sigmask(signal.SIG_SETMASK, held)
         # the title first: setproctitle takes its room from the environment's original memory
         setproctitle.setproctitle(" ".join(cmd))
+        setproctitle.setthreadtitle(os.path.basename(cmd[0])[:15])  # comm: as exec'd
         os.environ.clear()
         os.environ.update(env)
         sys.argv = [module, *args]
-        code = importlib.import_module(module).main(list(args))
+        code = _exit_code(importlib.import_module(module).main(list(args)))
     except SystemExit as exc:
-        code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
-        if isinstance(exc.code, str):
-            print(exc.code, file=sys.stderr)
-    except KeyboardInterrupt:
+        code = _exit_code(exc.code)
+    except KeyboardInterrupt:  # as an exec'd interpreter: the traceback, then death by SIGINT
         code = 130
+        traceback.print_exc()
+        _flush()
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+        os.kill(os.getpid(), signal.SIGINT)
     except BaseException:  # noqa: BLE001 - a crash ends this process with code 1, logged
         traceback.print_exc()
         code = 1
     finally:
+        _flush()
+        os._exit(code)
+
+
+def _exit_code(value) -> int:
+    """The exit code of ``sys.exit(value)``: None 0, an int itself, anything else printed, 1."""
+    if value is None:
+        return 0
+    if isinstance(value, int):
+        return value
+    print(value, file=sys.stderr)
+    return 1
+
+
+def _flush() -> None:
+    for s in (sys.stdout, sys.stderr):
         try:
-            sys.stdout.flush()
-            sys.stderr.flush()
-        finally:
-            os._exit(code if isinstance(code, int) else 1)
+            s.flush()
+        except (OSError, ValueError):
+            pass

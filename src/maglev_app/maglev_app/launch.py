@@ -212,6 +212,8 @@ class _Processes:
 
     def __init__(self, log_dir: Path, extra: list[str], start_method: str = "exec") -> None:
         self.log_dir, self.extra, self.start_method = log_dir, extra, start_method
+        #: why forking was refused (None: it was not, or it was not asked for)
+        self.fork_refused: str | None = None
         self.procs: dict[str, subprocess.Popen | ForkedProcess] = {}
         self._logs = {}
         self._env = run_environment(dict(os.environ, PYTHONUNBUFFERED="1"))
@@ -219,9 +221,12 @@ class _Processes:
     def start(self, name: str, cmd: list[str]) -> subprocess.Popen | ForkedProcess:
         self._logs[name] = log = open(self.log_dir / f"{name}.log", "wb")
         cmd = cmd + self.extra
-        if self.start_method == "fork":  # cmd is [python, "-m", module, *args]
-            self.procs[name] = ForkedProcess(cmd, cmd[2], cmd[3:], log.fileno(), self._env)
-            return self.procs[name]
+        if self.start_method == "fork":
+            why = fork_unsafe()  # again: a thread may have started since the last process
+            if why is None:  # cmd is [python, "-m", module, *args]
+                self.procs[name] = ForkedProcess(cmd, cmd[2], cmd[3:], log.fileno(), self._env)
+                return self.procs[name]
+            self.no_fork(why)
         # own session: a terminal's Ctrl-C reaches only us, and we stop the run in order
         self.procs[name] = subprocess.Popen(
             cmd,
@@ -231,6 +236,19 @@ class _Processes:
             start_new_session=True,
         )
         return self.procs[name]
+
+    def no_fork(self, why: str) -> None:
+        """Start this and every later process by exec: forking is unsafe here (``why``)."""
+        print(f"maglev: processes started by exec, not forked: {why}", file=sys.stderr)
+        self.start_method, self.fork_refused = "exec", why
+
+    @property
+    def started_by(self) -> str:
+        """How the processes were started: fork, exec, or mixed (forking became unsafe)."""
+        forked = sum(isinstance(p, ForkedProcess) for p in self.procs.values())
+        if not self.procs:
+            return self.start_method
+        return "fork" if forked == len(self.procs) else ("exec" if not forked else "mixed")
 
     def dead_nodes(self) -> list[str]:
         return [
@@ -446,11 +464,13 @@ def run_processes(
     scen = write_scenario(sc, out)
     log_dir = log_dir or out / "logs"
     log_dir.mkdir(parents=True, exist_ok=True)
-    if start_method == "fork" and fork_unsafe() is None:
-        preload(sorted(set(NODE_EXECUTABLES.values())), sc)
-    else:
-        start_method = "exec"
     ps = _Processes(log_dir, _zenoh_args(zenoh_express, zenoh_config), start_method)
+    if start_method == "fork":
+        why = fork_unsafe()
+        if why is None:
+            preload(sorted(set(NODE_EXECUTABLES.values())), sc)
+        else:
+            ps.no_fork(why)
     result_file = out / "clock_result.json"
     clock_extra = _clock_args(out, result_file, stall_timeout_s, discovery_timeout_s, overwrite)
     clock_extra += record.args() + (["--realtime"] if realtime else [])
@@ -479,5 +499,7 @@ def run_processes(
         res, launcher_error, interrupted_by, clock.returncode if clock else None, log_dir
     )
     result = _processes_result(res, status, err, shape, wall, out, ps)
-    result.layout = dict(lay.record(), start_method=start_method)
+    result.layout = dict(lay.record(), start_method=ps.started_by)
+    if ps.fork_refused is not None:
+        result.layout["fork_refused"] = ps.fork_refused
     return result

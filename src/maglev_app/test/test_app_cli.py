@@ -51,3 +51,12 @@ def test_library_warnings_become_one_line(capsys):
     )
     err = capsys.readouterr().err
     assert err == "maglev: warning: fig8: the rear GMU of some run never reached x\n"
+
+
+def test_start_method_outside_processes_mode_is_refused(tmp_path, capsys):
+    rc = cli.main(
+        ["run", "--mode", "direct", "--start-method", "fork", "--out", str(tmp_path / "o")]
+    )
+    err = capsys.readouterr().err
+    assert rc == 2 and "--start-method is only meaningful with --mode processes" in err
+    assert not (tmp_path / "o").exists()

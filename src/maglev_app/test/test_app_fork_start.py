@@ -40,6 +40,13 @@ EXE = textwrap.dedent(
             sys.exit(int(argv[1]))
         if what == "sleep":
             time.sleep(float(argv[1]))
+        if what == "none":
+            return None
+        if what == "ctrl-c":
+            raise KeyboardInterrupt
+        if what == "message":
+            print("bad path \\udcff", file=sys.stderr)  # as an error naming an undecodable path
+            sys.exit("exit message")
         return int(argv[1]) if len(argv) > 1 else 0
     """
 )
@@ -86,7 +93,13 @@ def test_a_child_runs_main_with_its_arguments_title_session_env_and_log(tmp_path
 
 @pytest.mark.parametrize(
     "args,code,logged",
-    [(["raise"], 1, "RuntimeError: boom in main"), (["exit", "3"], 3, "to stderr")],
+    [
+        (["raise"], 1, "RuntimeError: boom in main"),
+        (["exit", "3"], 3, "to stderr"),
+        (["none"], 0, "to stderr"),  # as sys.exit(main()) with main returning None
+        (["ctrl-c"], -signal.SIGINT, "KeyboardInterrupt"),  # as an exec'd interpreter
+        (["message"], 1, "bad path \\udcff\nexit message"),  # stderr as Python's own
+    ],
 )
 def test_an_exception_or_sys_exit_in_main_is_the_exit_code(tmp_path, exe, args, code, logged):
     p, _ = _start(tmp_path, exe, args)
@@ -171,3 +184,38 @@ def test_fork_is_refused_once_a_zenoh_session_runs_here():
     before, after = json.loads(p.stdout.splitlines()[-1])
     assert before is None  # imports alone (numpy's and scipy's OpenBLAS pools): safe
     assert after is not None and "native threads" in after, after
+
+
+def test_a_child_has_default_handlers_for_the_signals_the_launcher_caught(tmp_path, exe):
+    caught = []
+    old = signal.signal(signal.SIGUSR1, lambda s, f: caught.append(s))
+    try:
+        p, _ = _start(tmp_path, exe, ["sleep", "30"])
+        F.time.sleep(0.5)  # into main
+        p.send_signal(signal.SIGUSR1)
+        assert p.wait(timeout=30) == -signal.SIGUSR1  # the default action, not our handler
+    finally:
+        signal.signal(signal.SIGUSR1, old)
+    assert caught == []
+
+
+def test_processes_fall_back_to_exec_when_forking_becomes_unsafe(tmp_path, exe, monkeypatch):
+    import maglev_app.launch as L
+
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join(sys.path))  # the exec'd child finds exe
+    # safe for the first process, then a thread started (fork_unsafe itself is tested above;
+    # pytest's own plugins may run threads here)
+    verdicts = iter([None, "Python threads run in the launcher: late-thread"])
+    monkeypatch.setattr(L, "fork_unsafe", lambda: next(verdicts))
+    ps = L._Processes(tmp_path, [], "fork")
+    try:
+        ps.start("first", [sys.executable, "-m", exe, "code", "0"])
+        ps.start("second", [sys.executable, "-m", exe, "code", "0"])
+        ps.start("third", [sys.executable, "-m", exe, "code", "0"])  # asks no more
+        assert isinstance(ps.procs["first"], F.ForkedProcess)
+        assert all(isinstance(ps.procs[n], subprocess.Popen) for n in ("second", "third"))
+        assert all(p.wait(30) == 0 for p in ps.procs.values())
+        assert ps.started_by == "mixed" and "late-thread" in ps.fork_refused
+        assert ps.start_method == "exec"
+    finally:
+        ps.close()

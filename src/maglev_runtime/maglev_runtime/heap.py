@@ -44,7 +44,8 @@ def process_main(main: Callable[P, R]) -> Callable[P, R]:
     collector's permanent generation (``gc.freeze``), and the interpreter's final collections
     at the process's end are skipped (``gc.freeze`` in an atexit handler; every atexit
     handler still runs, as do the ``__del__`` methods of objects that reference counting
-    frees).  Nothing is frozen at later calls: what a run leaves behind, cycles included, is
+    frees; a process forked by ``maglev run`` ends with ``os._exit`` after its main and runs
+    none of them).  Nothing is frozen at later calls: what a run leaves behind, cycles included, is
     collected as before, so a process that calls mains repeatedly (the tests, a sweep's warm
     worker) holds no run's garbage through the next.
     """

@@ -152,7 +152,7 @@ def _add_bringup_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--start-method",
         choices=("fork", "exec"),
-        default="fork",
+        default=None,
         help="processes mode: fork (default) every process from this one once it has imported "
         "the node executables and loaded their kernels, or exec each as its own `python -m` "
         "executable (docs/runtime.md)",
@@ -371,7 +371,7 @@ def run_bus(
             record=plan,
             realtime=args.realtime,
             layout=args.layout,
-            start_method=args.start_method,
+            start_method=args.start_method or "fork",
         )
     if res.mcap.exists():
         summ = summary_from_mcap(res.mcap)
@@ -398,6 +398,8 @@ def _check_processes_options(args: argparse.Namespace, mode: str) -> None:
         raise ValueError("--external is only meaningful with --mode processes")
     if args.layout != "per-node" and mode != "processes":
         raise ValueError("--layout is only meaningful with --mode processes")
+    if args.start_method is not None and mode != "processes":
+        raise ValueError("--start-method is only meaningful with --mode processes")
     if args.bag_writer is not None and (
         mode == "processes" or (mode == "direct" and not args.record)
     ):
