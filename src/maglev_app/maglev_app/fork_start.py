@@ -85,7 +85,7 @@ def _named_native_threads() -> list[str]:
     return sorted(n for n in names if n not in own)
 
 
-def preload(modules: Sequence[str], scenario=None) -> None:
+def preload(modules: Sequence[str], scenario=None) -> bool:
     """Import ``modules`` and, for ``scenario`` (a :class:`maglev_cosim.scenario.Scenario`), run
     its first two steps directly: every compiled kernel is loaded and its MPC designs are cached
     before the children are forked.  At the first call in a process, what exists then moves to
@@ -95,18 +95,23 @@ def preload(modules: Sequence[str], scenario=None) -> None:
 
     The warm-up computes nothing a child uses but the cached designs, which are deep-copied and
     bit for bit those of a fresh design (:func:`maglev_control.design.design_mpc_group`).  A
-    scenario that cannot be run is not an error here: the children report it.
+    scenario that cannot be run is not an error here: the children report it.  Returns whether
+    the scenario's steps ran (True without a scenario).
     """
     for m in modules:
         importlib.import_module(m)
-    if scenario is not None:
-        _warm(json.dumps(scenario.to_dict(), sort_keys=True, default=str))
+    warmed = True
+    if scenario is not None:  # its record (no ``source``) is what the nodes read back
+        warmed = _warm(json.dumps(scenario.record(), sort_keys=True, default=str))
     _freeze_once()
+    return warmed
 
 
 @functools.lru_cache(maxsize=16)
-def _warm(scenario_json: str) -> None:
-    """The first two steps of the scenario ``Scenario.to_dict`` gave as ``scenario_json``."""
+def _warm(scenario_json: str) -> bool:
+    """The first two steps of the scenario ``Scenario.record`` gave as ``scenario_json``;
+    whether they ran.
+    """
     from maglev_cosim.bringup import resolved
     from maglev_cosim.scenario import Scenario
     from maglev_cosim.scheduler import run_single
@@ -116,7 +121,8 @@ def _warm(scenario_json: str) -> None:
         h = sc.step_s if sc.step_s else 1e-3
         run_single(dataclasses.replace(sc, duration_s=2.0 * h), keep_series=False)
     except Exception:  # noqa: BLE001 - the children start the run and report its errors
-        pass
+        return False
+    return True
 
 
 @functools.cache

@@ -131,14 +131,20 @@ def test_fork_is_refused_while_another_python_thread_runs():
         t.join()
 
 
-def test_preload_imports_freezes_and_survives_a_bad_scenario():
+def test_preload_runs_the_scenario_once_and_survives_a_bad_one():
+    from maglev_control.design import _designed
+    from maglev_cosim.bringup import resolved
     from maglev_cosim.scenario import Scenario
 
-    before = len(sys.modules)
+    sc = resolved(Scenario(speed_kmh=100.0, duration_s=3.0, groups="all"))
+    _designed.cache_clear()
+    assert F.preload(["json"], sc) is True  # it ran: the designs are in the cache
+    assert _designed.cache_info().currsize == 1 and F.gc.get_freeze_count() > 0
+    runs = F._warm.cache_info().misses
+    assert F.preload([], sc) is True and F._warm.cache_info().misses == runs  # not again
     # a scenario that cannot run (the check happens in the children, which report it)
-    F.preload(["json"], Scenario(speed_kmh=600.0, duration_s=0.01, step_s=0.01))
-    assert len(sys.modules) >= before and F.gc.get_freeze_count() > 0
-    F.gc.unfreeze()
+    bad = Scenario(speed_kmh=600.0, duration_s=0.01, step_s=0.01)
+    assert F.preload([], bad) is False
 
 
 def test_run_processes_rejects_an_unknown_start_method(tmp_path):
