@@ -847,6 +847,13 @@ def _reference_runs(res: dict, quick: bool) -> None:
         repeats,
         lambda: run_child(["launch", json.dumps(composed)], 900),
     )
+    container = {"mode": "processes", "duration_s": ref_s, "layout": "container"}
+    ref["mode_container"] = _attempt(
+        "mode processes, container layout",
+        _median_of,
+        repeats,
+        lambda: run_child(["launch", json.dumps(container)], 900),
+    )
 
 
 def _lockstep(res: dict) -> dict | None:
@@ -1094,6 +1101,13 @@ def _md_reference(r: dict) -> list[str]:
             2,
             "≥ 2",
         ),
+        (
+            "`--mode processes --layout container` (every node in one process, the clock and "
+            "recorder in the other)",
+            "mode_container",
+            2,
+            "≥ 2 (as composed)",
+        ),
     )
     for label, key, target, target_txt in rows:
         val = ref.get(key) or {}
@@ -1143,12 +1157,13 @@ COUNTER_TITLES = {
     "mode_single": "`--mode single`",
     "mode_processes": "`--mode processes`",
     "mode_composed": "`--mode processes --layout composed` (process CPU: the container's)",
+    "mode_container": "`--mode processes --layout container` (process CPU: the container's)",
 }
 
 
 def _md_counters(ref: dict) -> list[str]:
     L = []
-    for mode in ("mode_single", "mode_processes", "mode_composed"):
+    for mode in ("mode_single", "mode_processes", "mode_composed", "mode_container"):
         run = ref.get(mode, {})
         cnt = run.get("counters") or {}
         steps = max(run.get("completed_steps") or 0, 1)
@@ -1479,6 +1494,9 @@ def _limits(r: dict) -> list[str]:
     comp = ref.get("mode_composed", {})
     if comp.get("rtf") is not None:
         L.append(_limit_composed(comp, single, r.get("handover") or {}))
+    cont = ref.get("mode_container", {})
+    if cont.get("rtf") is not None:
+        L.append(_limit_container(cont, single))
     sw = (r.get("sweep") or {}).get("single")
     swd = (r.get("sweep") or {}).get("direct --record")
     if sw and single.get("rtf") is not None:
@@ -1616,6 +1634,30 @@ def _limit_composed(comp: dict, single: dict, handover: dict) -> str:
                 f"{b['handover_us']:.0f} µs per handover"
             )
         line += "."
+    return line
+
+
+def _limit_container(cont: dict, single: dict) -> str:
+    """The container layout against the same nodes in one process (``--mode single``)."""
+    c_us, s_us = _us_per_step(cont), _us_per_step(single)
+    cnt = cont.get("counters") or {}
+    steps = max(cont.get("completed_steps") or 0, 1)
+    pub = sum((c.get("publish_s") or 0.0) for c in cnt.values()) / steps * 1e6
+    cpu = max(((c.get("process_cpu_s") or 0.0) for c in cnt.values()), default=0.0)
+    line = (
+        f"- **Container layout (the composed target, RTF ≥ 2): "
+        f"{'met' if cont['rtf'] >= 2 else 'not met'}** ({cont['rtf']:.3f}"
+    )
+    if c_us and s_us:
+        line += f", {c_us:.0f} µs per step; `--mode single`: {s_us:.0f} µs"
+    line += ")."
+    if cnt:
+        line += (
+            " No hop of a step leaves the nodes' process; what it pays beyond `--mode single` "
+            f"is publishing every message to the recorder's process too ({pub:.0f} µs per step "
+            f"of publish calls), and that process is busy {cpu / steps * 1e6:.0f} µs of CPU "
+            "per step."
+        )
     return line
 
 

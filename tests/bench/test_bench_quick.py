@@ -49,6 +49,7 @@ def test_bench_quick_writes_results(tmp_path):
         "mode_single_writer_in_process",
         "mode_processes",
         "mode_composed",
+        "mode_container",
     } <= set(res["reference"])
     assert res["sweep"]["single"]["statuses"] == ["completed"], res["sweep"]
     assert res["observers"]["pairs"][0]["statuses"] == ["completed"] * 2, res["observers"]

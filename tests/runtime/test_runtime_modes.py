@@ -22,6 +22,7 @@ from maglev_nodes.sim_clock_node import step_topics
 from maglev_runtime.recording.reader import read_run
 
 CONTROL = "/maglev/run_control"
+CONTROLLERS = ["controller_node_0", "controller_node_1", "controller_node_2"]
 #: topics whose payload holds wall-clock measurements (not simulation results)
 TIMING_TOPICS = {"/diagnostics", CONTROL}
 
@@ -56,8 +57,9 @@ def stable_runs(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def unstable_runs(tmp_path_factory):
-    # processes exec'd as `python -m <executable>` (the others are forked from the launcher)
-    return _runs(tmp_path_factory, UNSTABLE, "unstable", start="exec")
+    # the container layout (every node in one process, the clock and recorder in the other),
+    # its processes exec'd as `python -m <executable>` (the other runs' are forked)
+    return _runs(tmp_path_factory, UNSTABLE, "unstable", layout="container", start="exec")
 
 
 #: the stable scenario with a computation delay of two steps (the default is one), noisy,
@@ -213,7 +215,9 @@ def test_unstable_run_stops_with_the_cause_in_every_mode(unstable_runs):
         assert p.returncode == 1, f"{mode}: rc {p.returncode}\n{p.stderr[-3000:]}"
         assert "unstable" in p.stderr
     run, sa = _assert_bus_runs_identical(unstable_runs)
-    assert _summary(unstable_runs["processes"][1])["layout"]["start_method"] == "exec"
+    lay = _summary(unstable_runs["processes"][1])["layout"]
+    assert lay["start_method"] == "exec" and lay["name"] == "container"
+    assert lay["processes"] == [["sim_clock"], ["guideway_node", "vehicle_node", *CONTROLLERS]]
     sd = _summary(unstable_runs["direct"][1])
     assert sa["stable"] is False and sa["status"] == "unstable"
     assert (

@@ -3,7 +3,11 @@
 ``per-node`` (default): the sim clock (with the recorder) and every node in its own process, as
 ``ros2 run`` starts them.  ``composed``: two processes, as two ROS 2 component containers: the
 sim clock with the recorder, ``guideway_node`` and ``vehicle_node`` in one, every
-``controller_node_<g>`` in the other.  A layout file (YAML) names the processes itself::
+``controller_node_<g>`` in the other.  ``container``: two processes, every node in one
+component container and the sim clock with the recorder in the other (as ``ros2 bag record``
+beside a composed system): no hop of a step crosses a process, only the recorder's copies and
+the lock-step's acknowledgements and grants do.  A layout file (YAML) names the processes
+itself::
 
     processes:
       - [sim_clock, guideway_node, vehicle_node]
@@ -28,7 +32,7 @@ from maglev_interfaces.topics import GUIDEWAY_NODE, VEHICLE_NODE
 from maglev_nodes.node_container import check_names
 
 CLOCK = "sim_clock"
-LAYOUTS = ("per-node", "composed")
+LAYOUTS = ("per-node", "composed", "container")
 
 
 @dataclass(frozen=True)
@@ -71,8 +75,9 @@ def _from_file(path: Path) -> list[list[str]]:
 
 
 def parse_layout(spec: str, shape: RunShape, external: tuple[str, ...] = ()) -> Layout:
-    """The layout ``spec`` (per-node | composed | a YAML file) for a run of ``shape``; nodes in
-    ``external`` are started by the user and left out.  ValueError naming the problem.
+    """The layout ``spec`` (per-node | composed | container | a YAML file) for a run of
+    ``shape``; nodes in ``external`` are started by the user and left out.  ValueError naming
+    the problem.
     """
     nodes = list(shape.node_names)
     if spec == "per-node":
@@ -80,6 +85,8 @@ def parse_layout(spec: str, shape: RunShape, external: tuple[str, ...] = ()) -> 
     elif spec == "composed":
         front = [CLOCK, GUIDEWAY_NODE, VEHICLE_NODE]
         groups = [front, [n for n in nodes if n not in front]]
+    elif spec == "container":
+        groups = [[CLOCK], list(nodes)]
     else:
         path = Path(spec)
         if not path.is_file():

@@ -41,6 +41,15 @@ def test_composed_is_two_containers(shape):
     }
 
 
+def test_container_is_every_node_in_one_process_beside_the_clock(shape):
+    lay = parse_layout("container", shape)
+    assert lay.processes == (("sim_clock",), ("guideway_node", "vehicle_node", *CONTROLLERS))
+    assert lay.process_name(0) == "sim_clock" and lay.process_name(1) == "container_1"
+    # a node left to the user is left out of the container
+    ext = parse_layout("container", shape, external=("controller_node_1",))
+    assert ext.processes[1] == ("guideway_node", "vehicle_node", *CONTROLLERS[::2])
+
+
 def test_layout_file_names_processes_and_the_rest_run_alone(shape, tmp_path):
     f = tmp_path / "layout.yaml"
     f.write_text(
@@ -86,7 +95,7 @@ def test_bad_layout_files_are_refused_naming_the_problem(shape, tmp_path, text, 
 
 
 def test_unknown_layout_name_lists_the_choices(shape):
-    with pytest.raises(ValueError, match="per-node, composed or a layout YAML file"):
+    with pytest.raises(ValueError, match="per-node, composed, container or a layout YAML file"):
         parse_layout("everything-in-one", shape)
     with pytest.raises(ValueError, match="--external sim_clock"):
         parse_layout("composed", shape, external=("sim_clock",))

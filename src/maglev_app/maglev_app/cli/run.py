@@ -144,10 +144,11 @@ def _add_bringup_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--layout",
         default="per-node",
-        metavar="per-node|composed|FILE",
+        metavar="per-node|composed|container|FILE",
         help="processes mode: which nodes share an OS process: per-node (default, one each), "
-        "composed (clock + recorder + guideway + vehicle in one, the controllers in another; "
-        "intra-process delivery inside each) or a layout YAML file (docs/runtime.md)",
+        "composed (clock + recorder + guideway + vehicle in one, the controllers in another), "
+        "container (every node in one, the clock + recorder in another) or a layout YAML file; "
+        "intra-process delivery inside each process (docs/runtime.md)",
     )
     p.add_argument(
         "--start-method",
