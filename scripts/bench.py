@@ -1655,8 +1655,9 @@ def _limit_container(cont: dict, single: dict) -> str:
         line += (
             " No hop of a step leaves the nodes' process; what it pays beyond `--mode single` "
             f"is publishing every message to the recorder's process too ({pub:.0f} µs per step "
-            f"of publish calls), and that process is busy {cpu / steps * 1e6:.0f} µs of CPU "
-            "per step."
+            "of publish calls, the recorder's lossless copies over Zenoh), and the nodes' "
+            f"process is busy {cpu / steps * 1e6:.0f} µs of CPU per step"
+            + (f" of the {c_us:.0f}." if c_us else ".")
         )
     return line
 
