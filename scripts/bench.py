@@ -1638,12 +1638,10 @@ def _limit_composed(comp: dict, single: dict, handover: dict) -> str:
 
 
 def _limit_container(cont: dict, single: dict) -> str:
-    """The container layout against the same nodes in one process (``--mode single``)."""
+    """The container layout against the same nodes in one process (``--mode single``): what
+    each part of the step costs more there.
+    """
     c_us, s_us = _us_per_step(cont), _us_per_step(single)
-    cnt = cont.get("counters") or {}
-    steps = max(cont.get("completed_steps") or 0, 1)
-    pub = sum((c.get("publish_s") or 0.0) for c in cnt.values()) / steps * 1e6
-    cpu = max(((c.get("process_cpu_s") or 0.0) for c in cnt.values()), default=0.0)
     line = (
         f"- **Container layout (the composed target, RTF ≥ 2): "
         f"{'met' if cont['rtf'] >= 2 else 'not met'}** ({cont['rtf']:.3f}"
@@ -1651,14 +1649,30 @@ def _limit_container(cont: dict, single: dict) -> str:
     if c_us and s_us:
         line += f", {c_us:.0f} µs per step; `--mode single`: {s_us:.0f} µs"
     line += ")."
-    if cnt:
-        line += (
-            " No hop of a step leaves the nodes' process; what it pays beyond `--mode single` "
-            f"is publishing every message to the recorder's process too ({pub:.0f} µs per step "
-            "of publish calls, the recorder's lossless copies over Zenoh), and the nodes' "
-            f"process is busy {cpu / steps * 1e6:.0f} µs of CPU per step"
-            + (f" of the {c_us:.0f}." if c_us else ".")
-        )
+    cc, sc = cont.get("counters") or {}, single.get("counters") or {}
+    if not (cc and sc):
+        return line
+
+    def per_step(counters: dict, run: dict, key: str) -> float:
+        steps = max(run.get("completed_steps") or 0, 1)
+        return sum((c.get(key) or 0.0) for c in counters.values()) / steps * 1e6
+
+    parts = {
+        key: (per_step(cc, cont, key), per_step(sc, single, key))
+        for key in ("publish_s", "encode_s", "wait_s")
+    }
+    phys_c, phys_s = sum(_physics_us(cont).values()), sum(_physics_us(single).values())
+    line += (
+        " No hop of a step leaves the nodes' process, yet every part of the step costs more "
+        "than in one process (container against single, µs per step summed over the nodes): "
+        f"publish calls {parts['publish_s'][0]:.0f} against {parts['publish_s'][1]:.0f} (each "
+        "message also goes over Zenoh to the recorder's process, on the nodes' own thread), "
+        f"physics {phys_c:.0f} against {phys_s:.0f} and encoding {parts['encode_s'][0]:.0f} "
+        f"against {parts['encode_s'][1]:.0f} (the same code: the process waits and resumes, "
+        "as in the handover table), waiting "
+        f"{parts['wait_s'][0] / max(len(cc), 1):.0f} against "
+        f"{parts['wait_s'][1] / max(len(sc), 1):.0f} per node."
+    )
     return line
 
 

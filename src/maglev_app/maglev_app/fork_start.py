@@ -47,7 +47,6 @@ import setproctitle
 
 #: how a run's processes are started: forked from the launcher, or exec'd executables
 START_METHODS = ("fork", "exec")
-_STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
 _POLL_S = 0.005
 
 
@@ -85,7 +84,7 @@ def _named_native_threads() -> list[str]:
     return sorted(n for n in names if n not in own)
 
 
-def preload(modules: Sequence[str], scenario=None) -> bool:
+def preload(modules: Sequence[str], scenario=None) -> str | None:
     """Import ``modules`` and, for ``scenario`` (a :class:`maglev_cosim.scenario.Scenario`), run
     its first two steps directly: every compiled kernel is loaded and its MPC designs are cached
     before the children are forked.  At the first call in a process, what exists then moves to
@@ -95,22 +94,22 @@ def preload(modules: Sequence[str], scenario=None) -> bool:
 
     The warm-up computes nothing a child uses but the cached designs, which are deep-copied and
     bit for bit those of a fresh design (:func:`maglev_control.design.design_mpc_group`).  A
-    scenario that cannot be run is not an error here: the children report it.  Returns whether
-    the scenario's steps ran (True without a scenario).
+    scenario that cannot be run is not an error here: the children report it.  Returns None, or
+    why the scenario's steps did not run.
     """
     for m in modules:
         importlib.import_module(m)
-    warmed = True
+    error = None
     if scenario is not None:  # its record (no ``source``) is what the nodes read back
-        warmed = _warm(json.dumps(scenario.record(), sort_keys=True, default=str))
+        error = _warm(json.dumps(scenario.record(), sort_keys=True, default=str))
     _freeze_once()
-    return warmed
+    return error
 
 
 @functools.lru_cache(maxsize=16)
-def _warm(scenario_json: str) -> bool:
-    """The first two steps of the scenario ``Scenario.record`` gave as ``scenario_json``;
-    whether they ran.
+def _warm(scenario_json: str) -> str | None:
+    """The first two steps of the scenario ``Scenario.record`` gave as ``scenario_json``; None,
+    or why they did not run.
     """
     from maglev_cosim.bringup import resolved
     from maglev_cosim.scenario import Scenario
@@ -120,9 +119,9 @@ def _warm(scenario_json: str) -> bool:
         sc = resolved(Scenario.from_dict(json.loads(scenario_json)))
         h = sc.step_s if sc.step_s else 1e-3
         run_single(dataclasses.replace(sc, duration_s=2.0 * h), keep_series=False)
-    except Exception:  # noqa: BLE001 - the children start the run and report its errors
-        return False
-    return True
+    except Exception as exc:  # noqa: BLE001 - the children start the run and report its errors
+        return f"{type(exc).__name__}: {exc}"
+    return None
 
 
 @functools.cache
@@ -151,15 +150,27 @@ class ForkedProcess:
         self.returncode: int | None = None
         sys.stdout.flush()
         sys.stderr.flush()
-        # a stop signal between the fork and the child's own handlers waits for them
-        held = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
+        # every signal waits while the child is made: a launcher's handler must not run there,
+        # and one that raises here must not leave a child nobody owns
+        held = signal.pthread_sigmask(signal.SIG_BLOCK, signal.valid_signals())
         try:
             pid = os.fork()
-            if pid == 0:  # pragma: no cover - the child; covered by the runs that use it
-                _child(cmd, module, args, log_fd, env, held)
-        finally:
+        except BaseException:
             signal.pthread_sigmask(signal.SIG_SETMASK, held)
+            raise
+        if pid == 0:  # pragma: no cover - the child; covered by the runs that use it
+            try:
+                _child(cmd, module, args, log_fd, env, held)
+            finally:  # whatever happens, the child never returns into the launcher's code
+                os._exit(1)
         self.pid = pid
+        try:
+            signal.pthread_sigmask(signal.SIG_SETMASK, held)
+            _run_pending_handlers()
+        except BaseException:  # a signal held during the fork raised in its handler just now
+            os.kill(pid, signal.SIGKILL)
+            os.waitpid(pid, 0)
+            raise
 
     def poll(self) -> int | None:
         """The exit code once the child has ended (negative: killed by that signal), else None."""
@@ -196,6 +207,12 @@ class ForkedProcess:
         self.send_signal(signal.SIGKILL)
 
 
+def _run_pending_handlers() -> None:
+    """Nothing: calling a Python function makes CPython run the Python handlers of signals that
+    arrived meanwhile (at the call's start), so they raise here rather than a little later.
+    """
+
+
 def _unbuffered(fd: int, errors: str = "strict") -> io.TextIOWrapper:
     return io.TextIOWrapper(
         io.FileIO(fd, "w", closefd=False),
@@ -218,27 +235,34 @@ def _default_signals() -> None:
 
 
 def _child(cmd: list[str], module: str, args: list[str], log_fd: int, env: dict, held) -> None:
-    """The forked child: become the process ``cmd`` would have started, run its main, exit."""
+    """The forked child: become the process ``cmd`` would have started, run its main, exit.
+
+    Every signal is blocked on entry (``held``: the mask to restore once the launcher's handlers
+    are reset).
+    """
     code: int = 1
     try:
         os.setsid()
         if log_fd <= 2:  # fds 0-2 were closed in the launcher: keep the log clear of them
             log_fd = fcntl.fcntl(log_fd, fcntl.F_DUPFD, 3)
+        # stderr first, so that whatever fails next is in the log; new text streams on fds 0-2
+        # (the inherited ones may be a caller's replacements, e.g. pytest's capture), unbuffered
+        # as with PYTHONUNBUFFERED, stderr as Python's own
+        os.dup2(log_fd, 2)
+        sys.stderr = sys.__stderr__ = _unbuffered(2, "backslashreplace")
+        os.dup2(log_fd, 1)
+        sys.stdout = sys.__stdout__ = _unbuffered(1)
         null = os.open(os.devnull, os.O_RDONLY)
         os.dup2(null, 0)
-        os.dup2(log_fd, 1)
-        os.dup2(log_fd, 2)
+        sys.stdin = sys.__stdin__ = open(0, closefd=False)
         fault = faulthandler.is_enabled()
         faulthandler.disable()  # it may write to a descriptor closed next
         os.closerange(3, os.sysconf("SC_OPEN_MAX"))
-        # new text streams on fds 0-2 (the inherited ones may be a caller's replacements, e.g.
-        # pytest's capture), unbuffered as with PYTHONUNBUFFERED, stderr as Python's own
-        sys.stdin = sys.__stdin__ = open(0, closefd=False)
-        sys.stdout = sys.__stdout__ = _unbuffered(1)
-        sys.stderr = sys.__stderr__ = _unbuffered(2, "backslashreplace")
         if fault:
             faulthandler.enable(sys.stderr)
         _default_signals()
+        # a signal sent meanwhile acts now, with its default action, as on an exec'd process
+        # signalled before its main
         signal.pthread_sigmask(signal.SIG_SETMASK, held)
         # the title first: setproctitle takes its room from the environment's original memory
         setproctitle.setproctitle(" ".join(cmd))
@@ -259,16 +283,19 @@ def _child(cmd: list[str], module: str, args: list[str], log_fd: int, env: dict,
         traceback.print_exc()
         code = 1
     finally:
+        signal.pthread_sigmask(signal.SIG_BLOCK, signal.valid_signals())  # no handler now
         _flush()
         os._exit(code)
 
 
 def _exit_code(value) -> int:
-    """The exit code of ``sys.exit(value)``: None 0, an int itself, anything else printed, 1."""
+    """The exit status of ``sys.exit(value)``: None 0, an int modulo 256 (255 beyond a C long),
+    anything else printed, 1.
+    """
     if value is None:
         return 0
     if isinstance(value, int):
-        return value
+        return value & 0xFF if -(2**63) <= value < 2**63 else 255
     print(value, file=sys.stderr)
     return 1
 

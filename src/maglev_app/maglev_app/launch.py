@@ -465,10 +465,11 @@ def run_processes(
     log_dir = log_dir or out / "logs"
     log_dir.mkdir(parents=True, exist_ok=True)
     ps = _Processes(log_dir, _zenoh_args(zenoh_express, zenoh_config), start_method)
+    warm_up_error = None
     if start_method == "fork":
         why = fork_unsafe()
         if why is None:
-            preload(sorted(set(NODE_EXECUTABLES.values())), sc)
+            warm_up_error = preload(sorted(set(NODE_EXECUTABLES.values())), sc)
         else:
             ps.no_fork(why)
     result_file = out / "clock_result.json"
@@ -502,4 +503,6 @@ def run_processes(
     result.layout = dict(lay.record(), start_method=ps.started_by)
     if ps.fork_refused is not None:
         result.layout["fork_refused"] = ps.fork_refused
+    if warm_up_error is not None:  # the children loaded their kernels themselves
+        result.layout["warm_up_error"] = warm_up_error
     return result

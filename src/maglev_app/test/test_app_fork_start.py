@@ -99,6 +99,7 @@ def test_a_child_runs_main_with_its_arguments_title_session_env_and_log(tmp_path
         (["none"], 0, "to stderr"),  # as sys.exit(main()) with main returning None
         (["ctrl-c"], -signal.SIGINT, "KeyboardInterrupt"),  # as an exec'd interpreter
         (["message"], 1, "bad path \\udcff\nexit message"),  # stderr as Python's own
+        (["code", str(2**8 + 3)], 3, "to stderr"),  # modulo 256, as the OS reports it
     ],
 )
 def test_an_exception_or_sys_exit_in_main_is_the_exit_code(tmp_path, exe, args, code, logged):
@@ -138,13 +139,14 @@ def test_preload_runs_the_scenario_once_and_survives_a_bad_one():
 
     sc = resolved(Scenario(speed_kmh=100.0, duration_s=3.0, groups="all"))
     _designed.cache_clear()
-    assert F.preload(["json"], sc) is True  # it ran: the designs are in the cache
+    assert F.preload(["json"], sc) is None  # it ran: the designs are in the cache
     assert _designed.cache_info().currsize == 1 and F.gc.get_freeze_count() > 0
     runs = F._warm.cache_info().misses
-    assert F.preload([], sc) is True and F._warm.cache_info().misses == runs  # not again
+    assert F.preload([], sc) is None and F._warm.cache_info().misses == runs  # not again
     # a scenario that cannot run (the check happens in the children, which report it)
     bad = Scenario(speed_kmh=600.0, duration_s=0.01, step_s=0.01)
-    assert F.preload([], bad) is False
+    error = F.preload([], bad)
+    assert error is not None and "step_s" in error, error
 
 
 def test_run_processes_rejects_an_unknown_start_method(tmp_path):
@@ -167,6 +169,7 @@ def test_fork_is_refused_once_a_zenoh_session_runs_here():
     code = textwrap.dedent(
         """
         import json
+        import time
         import zenoh
         from maglev_app import fork_start as F
         before = F.fork_unsafe()
@@ -180,7 +183,10 @@ def test_fork_is_refused_once_a_zenoh_session_runs_here():
         ):
             conf.insert_json5(k, v)
         s = zenoh.open(conf)
-        after = F.fork_unsafe()
+        # a Rust thread names itself once it runs: on a loaded machine give it the time
+        deadline = time.monotonic() + 5.0
+        while (after := F.fork_unsafe()) is None and time.monotonic() < deadline:
+            time.sleep(0.01)
         s.close()
         print(json.dumps([before, after]))
         """
@@ -225,3 +231,44 @@ def test_processes_fall_back_to_exec_when_forking_becomes_unsafe(tmp_path, exe, 
         assert ps.start_method == "exec"
     finally:
         ps.close()
+
+
+def test_a_stop_signal_raising_during_the_fork_leaves_no_child_behind(tmp_path, exe):
+    """A handler that raises (Python's SIGINT default) runs once the mask is restored, before
+    the launcher has the child: it is killed and reaped, not orphaned in its own session.  In a
+    fresh interpreter: a launcher forks only without other threads (pytest may run some), and
+    a process-directed signal would go to one of them.
+    """
+    code = textwrap.dedent(
+        f"""
+        import json, os, signal, sys
+        sys.path.insert(0, {str(tmp_path)!r})
+        from maglev_app import fork_start as F
+        real_fork, pids = os.fork, []
+
+        def fork():
+            pid = real_fork()
+            if pid:  # the parent: a Ctrl-C arrives now, held by the mask until it is restored
+                pids.append(pid)
+                os.kill(os.getpid(), signal.SIGINT)
+            return pid
+
+        F.os.fork = fork
+        log = os.open({str(tmp_path / "child.log")!r}, os.O_WRONLY | os.O_CREAT)
+        try:
+            F.ForkedProcess(["python", "-m", "{exe}", "sleep", "30"], "{exe}",
+                            ["sleep", "30"], log, {{}})
+            raised = False
+        except KeyboardInterrupt:
+            raised = True
+        try:
+            os.kill(pids[0], 0)
+            gone = False
+        except ProcessLookupError:  # killed and reaped: no such process
+            gone = True
+        print(json.dumps([raised, gone]))
+        """
+    )
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert json.loads(p.stdout.splitlines()[-1]) == [True, True], p.stdout
