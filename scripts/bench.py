@@ -324,13 +324,12 @@ def startup_times(quick: bool) -> dict:
                 if "processes" in opts:
                     cmd += ["--zenoh-router", f"tcp/127.0.0.1:{free_port()}"]
                 t0 = time.perf_counter()
-                p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+                # nothing reads the output: a pipe left unread could fill and stall the run
+                p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
                 _pid, status, ru = os.wait4(p.pid, 0)
                 wall = time.perf_counter() - t0
-                p.returncode = os.waitstatus_to_exitcode(status)
-                rows[label].append(
-                    {"wall_s": wall, "cpu_s": ru.ru_utime + ru.ru_stime, "rc": p.returncode}
-                )
+                rc = os.waitstatus_to_exitcode(status)
+                rows[label].append({"wall_s": wall, "cpu_s": ru.ru_utime + ru.ru_stime, "rc": rc})
     out = {"duration_s": dur, "rounds": rounds, "cases": {}}
     for label, rs in rows.items():
         out["cases"][label] = {

@@ -469,7 +469,7 @@ def run_processes(
     if start_method == "fork":
         why = fork_unsafe()
         if why is None:
-            warm_up_error = preload(sorted(set(NODE_EXECUTABLES.values())), sc)
+            warm_up_error = preload(list(NODE_EXECUTABLES.values()), sc)
         else:
             ps.no_fork(why)
     result_file = out / "clock_result.json"

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from maglev_app import launch
+from maglev_app.fork_start import START_METHODS
 from maglev_app.layout import parse_layout
 from maglev_app.recorded_direct import Interrupted, RecordingFailed, run_direct_recorded
 from maglev_app.results import summary_from_mcap
@@ -152,7 +153,7 @@ def _add_bringup_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--start-method",
-        choices=("fork", "exec"),
+        choices=START_METHODS,
         default=None,
         help="processes mode: fork (default) every process from this one once it has imported "
         "the node executables and loaded their kernels, or exec each as its own `python -m` "
