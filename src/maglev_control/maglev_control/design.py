@@ -174,6 +174,7 @@ class _Design:
     integral: np.ndarray
     delay: int
 
+    @functools.cached_property  # once per design: a cache lookup hashes it and compares it
     def _key(self) -> tuple:
         arrays = [getattr(self.model, f.name) for f in dataclasses.fields(self.model)]
         arrays.append(self.integral)
@@ -181,10 +182,10 @@ class _Design:
         return self.params, self.s_des_m, self.delay, numbers
 
     def __hash__(self) -> int:
-        return hash(self._key())
+        return hash(self._key)
 
     def __eq__(self, other: object) -> bool:
-        return isinstance(other, _Design) and self._key() == other._key()
+        return isinstance(other, _Design) and self._key == other._key
 
 
 @functools.lru_cache(maxsize=32)
