@@ -383,9 +383,11 @@ def launch_run(
     layout: str = "per-node",
     record_process: bool = True,
     observers: tuple[str, ...] = (),
+    record_feed: bool = True,
 ) -> dict:
     """One run of the reference scenario at 600 km/h; ``observers``: behaviours of third-party
-    subscribers (``tests/runtime/observer_proc.py``: slow, stuck) watching a processes run.
+    subscribers (``tests/runtime/observer_proc.py``: slow, stuck) watching a processes run;
+    ``record_feed``: as ``maglev run --record-feed on|off``.
     """
     from maglev_app import launch
     from maglev_cosim.scenario import Scenario
@@ -401,7 +403,9 @@ def launch_run(
                 sc, Path(td), overwrite=True, record_process=record_process
             )
         else:
-            res = launch.run_processes(sc, Path(td), router=router, overwrite=True, layout=layout)
+            res = launch.run_processes(
+                sc, Path(td), router=router, overwrite=True, layout=layout, record_feed=record_feed
+            )
         total = time.perf_counter() - t0
         recorded = _recorded_messages(res.mcap)
     sim = res.completed_steps * res.h_s
@@ -416,6 +420,7 @@ def launch_run(
         "rtf": sim / res.wall_time_s if res.wall_time_s else None,
         "n_processes": (len(res.processes) + 1) if res.processes else 1,
         "start_method": (res.layout or {}).get("start_method") if mode != "single" else None,
+        "record_feeds": (res.layout or {}).get("record_feeds") if mode != "single" else None,
         "counters": _jsonable(res.counters),
         "recorded_messages": recorded,
         "clock_cpu_s": (res.clock or {}).get("cpu_s"),
@@ -853,6 +858,15 @@ def _reference_runs(res: dict, quick: bool) -> None:
         repeats,
         lambda: run_child(["launch", json.dumps(container)], 900),
     )
+    # side by side: the recorder subscribed to every topic (before the record feeds)
+    for key, spec in (("mode_processes", {}), ("mode_container", container)):
+        no_feed = {"mode": "processes", "duration_s": ref_s, **spec, "record_feed": False}
+        ref[f"{key}_no_feed"] = _attempt(
+            f"{key.replace('_', ' ')}, no record feed",
+            _median_of,
+            repeats,
+            lambda no_feed=no_feed: run_child(["launch", json.dumps(no_feed)], 900),
+        )
 
 
 def _lockstep(res: dict) -> dict | None:
@@ -1095,6 +1109,12 @@ def _md_reference(r: dict) -> list[str]:
         ),
         ("`--mode processes` (Zenoh, one process per node)", "mode_processes", 1, "≥ 1"),
         (
+            "`--mode processes --record-feed off` (the recorder subscribed to every topic)",
+            "mode_processes_no_feed",
+            1,
+            "(comparison)",
+        ),
+        (
             "`--mode processes --layout composed` (two processes, intra-process inside)",
             "mode_composed",
             2,
@@ -1106,6 +1126,12 @@ def _md_reference(r: dict) -> list[str]:
             "mode_container",
             2,
             "≥ 2 (as composed)",
+        ),
+        (
+            "`--mode processes --layout container --record-feed off`",
+            "mode_container_no_feed",
+            2,
+            "(comparison)",
         ),
     )
     for label, key, target, target_txt in rows:
@@ -1664,8 +1690,14 @@ def _limit_container(cont: dict, single: dict) -> str:
     line += (
         " No hop of a step leaves the nodes' process, yet every part of the step costs more "
         "than in one process (container against single, µs per step summed over the nodes): "
-        f"publish calls {parts['publish_s'][0]:.0f} against {parts['publish_s'][1]:.0f} (each "
-        "message also goes over Zenoh to the recorder's process, on the nodes' own thread), "
+        f"publish calls {parts['publish_s'][0]:.0f} against {parts['publish_s'][1]:.0f} ("
+        + (
+            "the step's messages also go over Zenoh to the recorder's process, as one record "
+            "feed message"
+            if cont.get("record_feeds")
+            else "each message also goes over Zenoh to the recorder's process"
+        )
+        + ", on the nodes' own thread), "
         f"physics {phys_c:.0f} against {phys_s:.0f} and encoding {parts['encode_s'][0]:.0f} "
         f"against {parts['encode_s'][1]:.0f} (the same code: the process waits and resumes, "
         "as in the handover table), waiting "
@@ -1761,6 +1793,7 @@ def child_main(kind: str, spec_json: str) -> int:
             spec.get("layout", "per-node"),
             spec.get("record_process", True),
             tuple(spec.get("observers", ())),
+            spec.get("record_feed", True),
         )
         out["peak_rss_mb"] = maxrss_mb()
     else:

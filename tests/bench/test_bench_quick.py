@@ -50,7 +50,12 @@ def test_bench_quick_writes_results(tmp_path):
         "mode_processes",
         "mode_composed",
         "mode_container",
+        "mode_processes_no_feed",
+        "mode_container_no_feed",
     } <= set(res["reference"])
+    ref = res["reference"]
+    assert ref["mode_processes"]["record_feeds"] == ["guideway_node", "vehicle_node"], ref
+    assert ref["mode_container_no_feed"]["record_feeds"] == [], ref
     assert res["sweep"]["single"]["statuses"] == ["completed"], res["sweep"]
     assert res["observers"]["pairs"][0]["statuses"] == ["completed"] * 2, res["observers"]
     su = res["startup"]["cases"]

@@ -163,6 +163,22 @@ def test_stable_run_processes_equals_single_equals_direct(stable_runs):
     )
 
 
+def test_the_recorder_without_feeds_records_the_same_bag(stable_runs, tmp_path):
+    """``--record-feed off``: the recorder subscribes to every topic itself (the stable run's
+    processes run had the guideway's and the vehicle's topics in their feeds).
+    """
+    from runtime_util import free_port
+
+    fed = _summary(stable_runs["processes"][1])["layout"]["record_feeds"]
+    assert fed == ["guideway_node", "vehicle_node"]
+    cfg = stable_runs["processes"][1].parent / "scenario_in.yaml"
+    router = f"tcp/127.0.0.1:{free_port()}"
+    p = run_maglev(cfg, tmp_path, "processes", "--zenoh-router", router, "--record-feed", "off")
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert _summary(tmp_path)["layout"]["record_feeds"] == []
+    _assert_bus_runs_identical({"processes": (p, tmp_path), **stable_runs})
+
+
 def test_mcap_is_rosbag2_compatible_one_message_per_step(stable_runs):
     from mcap.reader import make_reader
     from rosbags.highlevel import AnyReader
@@ -218,6 +234,7 @@ def test_unstable_run_stops_with_the_cause_in_every_mode(unstable_runs):
     lay = _summary(unstable_runs["processes"][1])["layout"]
     assert lay["start_method"] == "exec" and lay["name"] == "container"
     assert lay["processes"] == [["sim_clock"], ["guideway_node", "vehicle_node", *CONTROLLERS]]
+    assert lay["record_feeds"] == ["container_1"]  # every topic reached the recorder in its feed
     sd = _summary(unstable_runs["direct"][1])
     assert sa["stable"] is False and sa["status"] == "unstable"
     assert (
@@ -246,6 +263,7 @@ def test_delayed_run_processes_equals_single_equals_direct(delayed_runs, stable_
     run, sa = _assert_bus_runs_identical(delayed_runs)
     sp = _summary(delayed_runs["processes"][1])
     assert sp["layout"]["start_method"] == "fork"
+    assert sp["layout"]["record_feeds"] == []  # the voltages are read beside the clock anyway
     assert sp["layout"]["processes"] == [
         ["sim_clock", "guideway_node", "vehicle_node"],
         ["controller_node_0", "controller_node_1", "controller_node_2"],

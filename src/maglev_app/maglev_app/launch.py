@@ -163,10 +163,11 @@ def _single_node_cmd(name: str, scen: Path, router: str, domain_id: int | None) 
 
 
 def node_commands(
-    scen: Path, router: str, domain_id: int | None, layout: Layout
+    scen: Path, router: str, domain_id: int | None, layout: Layout, feeding: list[int] = ()
 ) -> dict[str, list[str]]:
     """The command line of every process of ``layout`` but the clock's: a node's own
-    executable, or a ``node_container`` for several nodes.
+    executable, or a ``node_container`` for several nodes; the processes ``feeding`` (their
+    indices) feed the recorder.
     """
     cmds = {}
     for i, nodes in enumerate(layout.processes[1:], start=1):
@@ -175,7 +176,7 @@ def node_commands(
         else:
             hosted = [a for n in nodes for a in ("--node", n)]
             cmd = _node_cmd(NODE_EXECUTABLES["node_container"], scen, router, domain_id, hosted)
-        cmds[layout.process_name(i)] = cmd
+        cmds[layout.process_name(i)] = cmd + (["--record-feed"] if i in feeding else [])
     return cmds
 
 
@@ -441,6 +442,7 @@ def run_processes(
     realtime: bool = False,
     layout: str = "per-node",
     start_method: str = "fork",
+    record_feed: bool = True,
 ) -> LaunchResult:
     """The nodes as OS processes over Zenoh; the sim clock (with the recorder) first.
 
@@ -453,6 +455,9 @@ def run_processes(
     ``start_method``: "fork" (the processes are forked from this one after it imported their
     executables and ran the scenario's first two steps; "exec" where forking is unsafe here,
     :mod:`maglev_app.fork_start`) or "exec" (each process is ``python -m <executable>``).
+    ``record_feed``: the processes that publish several topics send the recorder each step's
+    messages as one message (:meth:`Layout.feeding`, :mod:`maglev_interfaces.record_feed`);
+    False: the recorder subscribes to every topic.
     """
     if start_method not in START_METHODS:
         raise ValueError(f"start_method: {start_method!r}; allowed: {list(START_METHODS)}")
@@ -476,6 +481,8 @@ def run_processes(
     clock_extra = _clock_args(out, result_file, stall_timeout_s, discovery_timeout_s, overwrite)
     clock_extra += record.args() + (["--realtime"] if realtime else [])
     clock_extra += [a for n in lay.processes[0][1:] for a in ("--compose", n)]
+    feeding = lay.feeding(shape) if record_feed else []
+    clock_extra += [a for i in feeding for n in lay.processes[i] for a in ("--fed-by", n)]
     if overwrite:
         result_file.unlink(missing_ok=True)
     t0 = time.perf_counter()
@@ -488,7 +495,7 @@ def run_processes(
         # nodes connect to the clock's router: start them once it listens (they would retry anyway)
         _wait_for_router(router, clock)
         if clock.poll() is None:
-            _start_nodes(ps, node_commands(scen, router, domain_id, lay), on_started)
+            _start_nodes(ps, node_commands(scen, router, domain_id, lay, feeding), on_started)
         launcher_error, interrupted_by = _supervise(clock, ps, interrupted)
         # the clock has told everyone to stop; give them a moment, then make sure
         ps.wait_all(EXIT_GRACE_S)
@@ -500,7 +507,11 @@ def run_processes(
         res, launcher_error, interrupted_by, clock.returncode if clock else None, log_dir
     )
     result = _processes_result(res, status, err, shape, wall, out, ps)
-    result.layout = dict(lay.record(), start_method=ps.started_by)
+    result.layout = dict(
+        lay.record(),
+        start_method=ps.started_by,
+        record_feeds=[lay.process_name(i) for i in feeding],
+    )
     if ps.fork_refused is not None:
         result.layout["fork_refused"] = ps.fork_refused
     if warm_up_error is not None:  # the children loaded their kernels themselves

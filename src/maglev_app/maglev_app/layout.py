@@ -22,13 +22,14 @@ and so are the recorded bytes.
 
 from __future__ import annotations
 
+import fnmatch
 from dataclasses import dataclass
 from pathlib import Path
 
 import yaml
 
 from maglev_cosim.bringup import RunShape
-from maglev_interfaces.topics import GUIDEWAY_NODE, VEHICLE_NODE
+from maglev_interfaces.topics import GUIDEWAY_NODE, VEHICLE_NODE, run_topics
 from maglev_nodes.node_container import check_names
 
 CLOCK = "sim_clock"
@@ -57,6 +58,27 @@ class Layout:
     def record(self) -> dict:
         """What summary.json says of the layout."""
         return {"name": self.name, "processes": [list(p) for p in self.processes]}
+
+    def feeding(self, shape: RunShape) -> list[int]:
+        """The processes that feed the recorder (``--record-feed``): every one but the clock's
+        that publishes two or more topics that no node in the clock's process reads.
+
+        Such topics cross to the clock's process for the recorder alone; in a feed they cross
+        as one message.  A topic that a node there reads crosses anyway (the recorder reads it
+        from the same Zenoh subscriber), so a process with fewer than two others gains nothing.
+        """
+        at_clock = set(self.processes[0][1:])
+
+        def read_at_clock(subscribers: tuple[str, ...]) -> bool:
+            return any(fnmatch.fnmatchcase(n, pat) for pat in subscribers for n in at_clock)
+
+        topics = run_topics(shape.n_groups, shape.magnet_model)
+        return [
+            i
+            for i, nodes in enumerate(self.processes)
+            if i > 0
+            and sum(t.publisher in nodes and not read_at_clock(t.subscribers) for t in topics) > 1
+        ]
 
 
 def _from_file(path: Path) -> list[list[str]]:

@@ -2,8 +2,9 @@
 
 The direct scheduler runs the step plan with plain calls; wrapped around each phase, the topics
 its node would publish after it (:mod:`maglev_interfaces.topics`) are encoded by the nodes' own
-encoders and codecs (:mod:`maglev_nodes.signals`) from the same role, inputs and outputs, and
-each completed step goes to the run's :class:`LockstepRecorder` (the same ordering, recording plan
+encoders and codecs (:mod:`maglev_nodes.signals`) from the same role, inputs and outputs, in
+place in one buffer (:class:`maglev_interfaces.codec.CdrBlock`), and each completed step goes in
+one piece to the run's :class:`LockstepRecorder` (the same ordering, recording plan
 and writer process as the bus modes).  So the bag's per-step messages are byte for byte those of
 ``--mode single`` and ``--mode processes`` (tested), without a bus: no message is delivered,
 decoded or acknowledged, only encoded once for the file.  What a bus run has and this one has
@@ -20,8 +21,9 @@ from maglev_cosim.bringup import RunModels
 from maglev_cosim.plan import CONTROLLER, GUIDEWAY, VEHICLE, PhaseSpec
 from maglev_cosim.scheduler import RunResult, StepRecord, run_single
 from maglev_interfaces import topics as T
+from maglev_interfaces.codec import CdrBlock
 from maglev_nodes.record_plan import RECORD_ALL, RecordPlan
-from maglev_nodes.signals import TopicLayout, before_and_after, encode_topic
+from maglev_nodes.signals import TopicLayout, before_and_after, encoder
 from maglev_nodes.sim_clock_node import open_recorder, open_writer
 from maglev_runtime.bus.inproc import InprocBus
 from maglev_runtime.clock import COMPLETED, FAILED, INTERRUPTED, UNSTABLE, ClockResult
@@ -45,7 +47,8 @@ class RecordingFailed(RuntimeError):
 
 class _StepEncoder:
     """Wraps the phases of a direct run so that each also encodes its node's topics into
-    :attr:`step` (topic -> CDR) as the node publishes them: those ``recorder`` records at step k.
+    :attr:`block` as the node publishes them: those ``recorder`` records at step k, each over
+    its previous step's message (the step goes to the recorder in one piece).
     """
 
     def __init__(self, models: RunModels, recorder: LockstepRecorder) -> None:
@@ -54,10 +57,8 @@ class _StepEncoder:
         table = T.run_topics(shape.n_groups, shape.magnet_model)
         self.table = [t for t in table if t.name in recorder.step_topics]
         layout = TopicLayout(models)
-        self.codecs = {t.name: layout.codec(t.name) for t in self.table}
-        self.types = {t.name: t.msg_type for t in self.table}
+        self.block = CdrBlock({t.name: layout.codec(t.name) for t in self.table})
         self.recorder = recorder
-        self.step: dict[str, bytes] = {}
 
     def wrap(self, spec: PhaseSpec, i: int, role: Any, fn: Callable) -> Callable:
         node = _NODE_OF[spec.role](i)
@@ -65,12 +66,14 @@ class _StepEncoder:
         if not topics:
             return fn
         before, after = before_and_after(topics)
-        codecs, step, h_ns, records = self.codecs, self.step, self.h_ns, self.recorder.records
+        put, records = self.block.put, self.recorder.records
+        every = self.recorder.every
+        fields = {topic: encoder(topic) for topic in topics}
 
         def encode(topics: list[str], k: int, ins: dict, outs: dict) -> None:
             for topic in topics:
-                if records(topic, k):
-                    step[topic] = encode_topic(topic, codecs[topic], k * h_ns, role, ins, outs)
+                if every == 1 or records(topic, k):
+                    put(topic, *fields[topic](role, ins, outs))
 
         def run(k: int, ins: dict) -> dict:
             encode(before, k, ins, {})
@@ -104,10 +107,10 @@ def run_direct_recorded(
     done = [0]
     t0 = time.perf_counter()
 
+    block, h_ns = enc.block, shape.h_ns
+
     def on_step(rec: StepRecord) -> None:
-        for topic, data in enc.step.items():
-            recorder.record_cdr(topic, enc.types[topic], data)
-        enc.step.clear()
+        recorder.record_block(rec.k, block.layout, block.data(rec.k * h_ns))
         try:
             recorder.flush(rec.k)
         except (OSError, RuntimeError) as exc:

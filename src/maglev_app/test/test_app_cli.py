@@ -60,3 +60,11 @@ def test_start_method_outside_processes_mode_is_refused(tmp_path, capsys):
     err = capsys.readouterr().err
     assert rc == 2 and "--start-method is only meaningful with --mode processes" in err
     assert not (tmp_path / "o").exists()
+
+
+def test_record_feed_outside_processes_mode_is_refused(tmp_path, capsys):
+    out = str(tmp_path / "o")
+    rc = cli.main(["run", "--mode", "single", "--record-feed", "off", "--out", out])
+    err = capsys.readouterr().err
+    assert rc == 2 and "--record-feed is only meaningful with --mode processes" in err
+    assert not (tmp_path / "o").exists()

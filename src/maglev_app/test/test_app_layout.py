@@ -99,3 +99,26 @@ def test_unknown_layout_name_lists_the_choices(shape):
         parse_layout("everything-in-one", shape)
     with pytest.raises(ValueError, match="--external sim_clock"):
         parse_layout("composed", shape, external=("sim_clock",))
+
+
+@pytest.mark.parametrize(
+    "spec,feeding",
+    [
+        ("per-node", ["guideway_node", "vehicle_node"]),  # a controller publishes one topic
+        ("composed", []),  # the vehicle beside the clock reads every voltage anyway
+        ("container", ["container_1"]),
+    ],
+)
+def test_the_processes_that_feed_the_recorder(shape, spec, feeding):
+    lay = parse_layout(spec, shape)
+    assert [lay.process_name(i) for i in lay.feeding(shape)] == feeding
+
+
+def test_a_process_feeds_only_with_two_topics_that_no_node_beside_the_clock_reads(shape, tmp_path):
+    f = tmp_path / "layout.yaml"
+    # beside the clock the vehicle reads nodal_state and beam_ring: the guideway's midspan and
+    # nodal loads are left (two: it feeds); the controllers' voltages are all read there
+    controllers = ", ".join(CONTROLLERS)
+    f.write_text(f"processes:\n  - [sim_clock, vehicle_node]\n  - [{controllers}]\n")
+    lay = parse_layout(str(f), shape)
+    assert [lay.process_name(i) for i in lay.feeding(shape)] == ["guideway_node"]

@@ -193,3 +193,57 @@ class JointStateCodec:
         msg = DecodedJointState(sec * 1_000_000_000 + nsec, self.names, *out, finite)
         self._last = (data, msg)
         return msg
+
+
+class CdrBlock:
+    """Several fixed-layout JointState messages in one buffer, encoded in place, all with one
+    stamp (a step's messages).
+
+    The buffer holds every codec's template once, back to back; :meth:`put` writes a message's
+    arrays over its template and :meth:`data` every message's stamp (the other bytes never
+    change), so a step's messages cost one copy of each array, no join, and leave the process
+    as one object.  A message's bytes equal :meth:`JointStateCodec.encode`'s for the same stamp
+    and arrays (tested).
+
+    Parameters
+    ----------
+    codecs : {topic: codec} in the order the messages lie in the buffer
+    """
+
+    def __init__(self, codecs: dict[str, JointStateCodec]) -> None:
+        parts, spans, start = [], [], 0
+        for topic, c in codecs.items():
+            parts.append(c._fixed)
+            spans.append((topic, start, len(c._fixed)))
+            start += len(c._fixed)
+        self.buf = bytearray(b"".join(parts))
+        #: ``((topic, start, size), ...)``: where each message lies in :meth:`data`
+        self.layout: tuple[tuple[str, int, int], ...] = tuple(spans)
+        self._stamps = tuple(s + 4 for _t, s, _n in spans)
+        self._puts: dict[str, tuple[tuple[np.ndarray, ...], tuple[int]]] = {}
+        for (topic, s, _n), c in zip(spans, codecs.values()):
+            views = tuple(
+                np.frombuffer(self.buf, dtype=_F8, count=c.n, offset=s + c.offsets[f])
+                for f in c.fields
+            )  # writable, unaligned views of the buffer's doubles
+            self._puts[topic] = (views, c._shape)
+
+    def put(self, topic: str, *arrays: np.ndarray) -> None:
+        """Write ``topic``'s arrays (as for :meth:`JointStateCodec.encode`) into its message."""
+        views, shape = self._puts[topic]
+        if len(arrays) != len(views):
+            raise ValueError(f"{topic}: expected {len(views)} arrays, got {len(arrays)}")
+        for v, a in zip(views, arrays):
+            if type(a) is not np.ndarray or a.shape != shape:
+                a = np.asarray(a, dtype=_F8)
+                if a.shape != shape:  # no broadcasting: a scalar is not an array of n
+                    raise ValueError(f"{topic}: expected shape {shape}, got {a.shape}")
+            v[...] = a
+
+    def data(self, t_ns: int) -> bytes:
+        """Every message stamped ``t_ns``: the buffer's bytes (a copy)."""
+        sec, nsec = int(t_ns // 1_000_000_000), int(t_ns % 1_000_000_000)
+        pack, buf = _STAMP.pack_into, self.buf
+        for at in self._stamps:
+            pack(buf, at, sec, nsec)
+        return bytes(buf)

@@ -151,3 +151,34 @@ def test_a_frame_id_is_part_of_the_layout(frame_id):
     other = JointStateCodec(["a", "b"], ("position",), frame_id=frame_id + "z")
     with pytest.raises(ValueError, match="topic contract"):
         c.decode(other.encode(3, np.array([1.0, 2.0])))
+
+
+def test_a_block_holds_each_message_as_encode_gives_it():
+    """CdrBlock: every message of the block, arrays put in place and stamped at data(), equals
+    JointStateCodec.encode's bytes (special values included); puts overwrite the last step's.
+    """
+    from maglev_interfaces.codec import CdrBlock
+
+    rng = np.random.default_rng(3)
+    codecs = {
+        "/a": JointStateCodec(["x"], ("position",)),
+        "/b": JointStateCodec([f"n{i}" for i in range(7)], ("position", "velocity", "effort")),
+        "/c": JointStateCodec(["ab", "cde", "f"], ("velocity", "effort")),
+    }
+    block = CdrBlock(codecs)
+    assert [t for t, _s, _n in block.layout] == list(codecs)
+    for t_ns in (0, 1_000_000_007, 12_345_678_901):
+        arrays = {t: [rng.normal(size=c.n) for _ in c.fields] for t, c in codecs.items()}
+        arrays["/b"][1][:4] = [np.inf, -0.0, np.nan, -np.inf]
+        arrays["/c"][0] = list(arrays["/c"][0])  # a list is taken as encode takes it
+        for t, arrs in arrays.items():
+            block.put(t, *arrs)
+        data = block.data(t_ns)
+        for t, start, size in block.layout:
+            assert data[start : start + size] == codecs[t].encode(t_ns, *arrays[t]), t
+    with pytest.raises(ValueError, match="expected 3 arrays"):
+        block.put("/b", np.zeros(7))
+    with pytest.raises(ValueError, match=r"expected shape \(7,\)"):
+        block.put("/b", np.zeros(7), np.zeros(6), np.zeros(7))
+    with pytest.raises(ValueError, match=r"expected shape \(1,\)"):
+        block.put("/a", 1.0)  # a scalar is not broadcast

@@ -19,12 +19,14 @@ from typing import Any, Callable
 
 from maglev_cosim.bringup import RunModels, build_models
 from maglev_cosim.scenario import Scenario
+from maglev_interfaces.record_feed import TOPIC_RECORD_FEED, UINT8_MULTI_ARRAY
 from maglev_runtime.bus import create_bus
 from maglev_runtime.bus.base import Bus
 from maglev_runtime.bus.router import load_config_file, parse_tcp_endpoint
 from maglev_runtime.executor import Executor
 from maglev_runtime.heap import process_main
 from maglev_runtime.lockstep import LockstepNode
+from maglev_runtime.recording.feed import RecordFeed
 
 
 def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
@@ -112,6 +114,12 @@ def make_parser(node_name: str, extra_args=()) -> argparse.ArgumentParser:
         type=float,
         default=10.0,
         help="after its last step, wait this long [s] for the clock's stop before exiting",
+    )
+    p.add_argument(
+        "--record-feed",
+        action="store_true",
+        help="also send the recorder this process's messages of each step as one message on "
+        f"{TOPIC_RECORD_FEED} (the sim clock is told with --fed-by; `maglev run` sets both)",
     )
     add_bus_args(p)
     for flag, kw in extra_args:
@@ -213,6 +221,18 @@ def report_exit(nodes: list[Any]) -> int:
     return worst_exit_code(codes)
 
 
+def attach_feed(nodes: list[Any]) -> RecordFeed:
+    """One record feed for the hosted ``nodes`` (every topic they publish), published by the
+    first of them.
+    """
+    topics = [t for n in nodes for t in n.publications]
+    pub = nodes[0].ls.create_publisher(TOPIC_RECORD_FEED, UINT8_MULTI_ARRAY)
+    feed = RecordFeed(pub, topics)
+    for n in nodes:
+        n.feed_to(feed)
+    return feed
+
+
 @process_main
 def run_node(
     node_name: str,
@@ -250,6 +270,8 @@ def run_node(
             print(f"{node_name}: error: {exc}", file=sys.stderr)
             return 2
         nodes = built if isinstance(built, list) else [built]
+        if args.record_feed:
+            attach_feed(nodes)
         # the clock's stop comes once every node's last step is acknowledged and recorded:
         # the executor runs until then, so closing the session cannot lose our last messages
         Executor(

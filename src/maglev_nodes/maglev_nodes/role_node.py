@@ -21,6 +21,7 @@ from maglev_interfaces.lockstep import check_finite
 from maglev_nodes.signals import DECODERS, TopicLayout, before_and_after, encode_topic
 from maglev_runtime.bus.base import Bus
 from maglev_runtime.lockstep import LockstepNode, Phase
+from maglev_runtime.recording.feed import RecordFeed
 
 
 class RoleNode:
@@ -80,7 +81,13 @@ class RoleNode:
             for key in self._outputs_of
             for topic in self._outputs_of[key]
         }
+        #: the process's record feed, if it feeds the recorder (:meth:`feed_to`)
+        self.feed: RecordFeed | None = None
         self.ls.declare_ready()
+
+    def feed_to(self, feed: RecordFeed) -> None:
+        """Also hand every published message to ``feed`` (its process feeds the recorder)."""
+        self.feed = feed
 
     @property
     def subscriptions(self) -> list[str]:
@@ -113,3 +120,5 @@ class RoleNode:
             data = encode_topic(topic, self._codecs[topic], t_ns, self.role, ins, outs)
             counters.encode_s += time.perf_counter() - t0
             self._pubs[topic].publish_cdr(data)
+            if self.feed is not None:
+                self.feed.add(t_ns, topic, data)

@@ -173,9 +173,9 @@ ENCODERS: dict[str, Callable] = {
     ),
     T.T_STATE: _vehicle(
         lambda vo, mech: (
-            np.append(vo.q, vo.x_front_m),
-            np.append(vo.qd, vo.speed_m_s),
-            np.append(vo.qdd, 0.0),
+            np.concatenate((vo.q, (vo.x_front_m,))),
+            np.concatenate((vo.qd, (vo.speed_m_s,))),
+            np.concatenate((vo.qdd, (0.0,))),
         )
     ),
     T.T_FLUX: _vehicle(lambda vo, mech: (vo.flux,)),

@@ -80,11 +80,24 @@ def open_writer(
     )
 
 
+def fed_topics(shape: RunShape, fed_by: list[str]) -> set[str]:
+    """The data topics that the nodes ``fed_by`` publish (they come in record feeds)."""
+    check_names(fed_by, shape.node_names, "--fed-by")
+    return {
+        t.name for t in T.run_topics(shape.n_groups, shape.magnet_model) if t.publisher in fed_by
+    }
+
+
 def open_recorder(
-    bus: Bus, writer: RunWriter, shape: RunShape, plan: RecordPlan = RECORD_ALL
+    bus: Bus,
+    writer: RunWriter,
+    shape: RunShape,
+    plan: RecordPlan = RECORD_ALL,
+    fed_by: list[str] = (),
 ) -> LockstepRecorder:
     """A :class:`LockstepRecorder` writing with ``writer`` what ``plan`` says (default: every
-    topic at every step); closes ``writer`` if it cannot be made.
+    topic at every step), the topics of the nodes ``fed_by`` from their record feeds; closes
+    ``writer`` if it cannot be made.
     """
     try:
         return LockstepRecorder(
@@ -95,6 +108,7 @@ def open_recorder(
             shape.h_ns,
             every=plan.every,
             every_step=set(SUMMARY_TOPICS),
+            fed=fed_topics(shape, list(fed_by)),
         )
     except Exception:
         writer.close()
@@ -115,6 +129,8 @@ class SimClockNode:
     window, stall_timeout_s, discovery_timeout_s, drain_s : see :class:`SimClock`
     plan : what the recorder records (default: every topic at every step)
     realtime : pace the run to wall time and report deadline misses (see :class:`SimClock`)
+    fed_by : the nodes that feed the recorder (``--record-feed``): their topics are recorded
+        from their feed messages
     """
 
     def __init__(
@@ -131,12 +147,15 @@ class SimClockNode:
         plan: RecordPlan = RECORD_ALL,
         realtime: bool = False,
         writer: RunWriter | None = None,
+        fed_by: list[str] = (),
     ) -> None:
         #: how long the executor may wait idle: a real-time clock wakes every quarter step
         self.idle_wait_s = min(0.05, shape.h_s / 4) if realtime else 0.05
         if writer is None and record is not None:
             writer = open_writer(sc, Path(record), shape, overwrite, plan)
-        self.recorder = open_recorder(bus, writer, shape, plan) if writer is not None else None
+        self.recorder = (
+            open_recorder(bus, writer, shape, plan, fed_by) if writer is not None else None
+        )
         try:
             self.clock = SimClock(
                 bus,
@@ -246,6 +265,14 @@ def _parser() -> argparse.ArgumentParser:
         help="also host this node of the run in this process (repeatable; a composed layout: "
         "messages among the hosted nodes, the clock and the recorder stay in the process)",
     )
+    p.add_argument(
+        "--fed-by",
+        action="append",
+        default=[],
+        metavar="NODE",
+        help="this node's process feeds the recorder (it runs with --record-feed): its topics "
+        "are recorded from its feed messages (repeatable)",
+    )
     add_bus_args(p)
     return p
 
@@ -260,6 +287,12 @@ def _load(
         raise ValueError(f"--window {args.window} must be >= 1")
     check_bus_args(args)
     check_names(args.compose, shape.node_names, "--compose")
+    check_names(args.fed_by, shape.node_names, "--fed-by")
+    hosted_fed = sorted(set(args.fed_by) & set(args.compose))
+    if hosted_fed:
+        raise ValueError(
+            f"--fed-by {', '.join(hosted_fed)}: hosted here (--compose), so recorded in-process"
+        )
     models = build_models(sc) if args.compose else None
     return sc, shape, record_plan(args.record_topics, args.record_every, shape), models
 
@@ -307,6 +340,7 @@ def _open_node(
         plan=plan,
         realtime=args.realtime,
         writer=writer,
+        fed_by=args.fed_by,
     )
 
 

@@ -48,3 +48,26 @@ def test_container_refuses_before_connecting(tmp_path):
     # no router listens at port 1: a refusal after connecting would be "cannot open a Zenoh
     # client session" with exit code 1
     assert p.returncode == 2 and "--node tram_node: not a node of this run" in p.stderr, p.stderr
+
+
+@pytest.mark.parametrize(
+    "args,error",
+    [
+        (["--fed-by", "tram_node"], "--fed-by tram_node: not a node of this run"),
+        (
+            ["--compose", "vehicle_node", "--fed-by", "vehicle_node"],
+            "--fed-by vehicle_node: hosted here (--compose), so recorded in-process",
+        ),
+    ],
+)
+def test_the_clock_refuses_a_feed_it_cannot_have_before_connecting(tmp_path, args, error):
+    scen = tmp_path / "s.yaml"
+    scen.write_text("scenario: {speed_kmh: 100, duration_s: 0.01}\n")
+    p = subprocess.run(
+        [sys.executable, "-m", "maglev_nodes.sim_clock_node", "--scenario", str(scen), *args]
+        + ["--zenoh-router", "tcp/127.0.0.1:1", "--connect-timeout-s", "0"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert p.returncode == 2 and error in p.stderr, p.stderr

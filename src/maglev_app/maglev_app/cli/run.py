@@ -160,6 +160,14 @@ def _add_bringup_options(p: argparse.ArgumentParser) -> None:
         "executable (docs/runtime.md)",
     )
     p.add_argument(
+        "--record-feed",
+        choices=("on", "off"),
+        default=None,
+        help="processes mode: on (default): a process that publishes several topics sends the "
+        "recorder each step's messages as one message; off: the recorder subscribes to every "
+        "topic (docs/runtime.md)",
+    )
+    p.add_argument(
         "--external",
         action="append",
         default=[],
@@ -374,6 +382,7 @@ def run_bus(
             realtime=args.realtime,
             layout=args.layout,
             start_method=args.start_method or "fork",
+            record_feed=args.record_feed != "off",
         )
     if res.mcap.exists():
         summ = summary_from_mcap(res.mcap)
@@ -402,6 +411,8 @@ def _check_processes_options(args: argparse.Namespace, mode: str) -> None:
         raise ValueError("--layout is only meaningful with --mode processes")
     if args.start_method is not None and mode != "processes":
         raise ValueError("--start-method is only meaningful with --mode processes")
+    if args.record_feed is not None and mode != "processes":
+        raise ValueError("--record-feed is only meaningful with --mode processes")
     if args.bag_writer is not None and (
         mode == "processes" or (mode == "direct" and not args.record)
     ):

@@ -13,6 +13,7 @@ from maglev_interfaces.lockstep import (
     control_msg,
 )
 from maglev_interfaces.qos import QOS_CLOCK, QOS_LOCKSTEP
+from maglev_interfaces.record_feed import TOPIC_RECORD_FEED, UINT8_MULTI_ARRAY, FeedReader
 from maglev_runtime.bus.base import Bus
 from maglev_runtime.recording.mcap_writer import RunWriter
 from maglev_runtime.recording.recorder import Recorder, stamp_ns_from_cdr
@@ -30,6 +31,10 @@ class LockstepRecorder(Recorder):
     Other topics (``/diagnostics``) are written in stamp order with the step they belong to,
     or at once if they arrive later.
 
+    ``fed``: per-step topics whose publishers feed the recorder
+    (:mod:`maglev_runtime.recording.feed`): they are taken from the feed messages on
+    ``/maglev/record_feed`` instead of their own keys.
+
     ``every`` > 1 records the per-step topics only at steps k with k % every == 0, except those
     in ``every_step`` (default: all of them), which are recorded at every step; ``/clock`` is
     written for every step.
@@ -44,6 +49,7 @@ class LockstepRecorder(Recorder):
         h_ns: int,
         every: int = 1,
         every_step: set[str] | None = None,
+        fed: set[str] | frozenset[str] = frozenset(),
     ) -> None:
         self.h_ns = int(h_ns)
         self.step_topics = [t for t, _ in step_topics]
@@ -56,6 +62,9 @@ class LockstepRecorder(Recorder):
         #: messages of decimated steps dropped (``every`` > 1)
         self.decimated = 0
         self._buf: dict[int, dict[str, bytes]] = {}
+        #: step -> (block layout id, messages, bytes) of the steps recorded in one piece
+        self._blocks: dict[int, tuple[int, int, bytes]] = {}
+        self._block_ids: dict[tuple, tuple[int, int]] = {}
         self._other: dict[int, list[tuple[str, str, bytes]]] = {}
         self.flushed = -1
         self.discarded = 0
@@ -65,9 +74,35 @@ class LockstepRecorder(Recorder):
         self.write_s = 0.0
         #: the writer's error on a message written from a bus callback, else None
         self.write_error: str | None = None
-        super().__init__(bus, writer, topics=step_topics + other_topics)
+        #: the per-step topics that come in record feeds, not on their own keys
+        self.fed = self._step_set & set(fed)
+        self._feed = FeedReader()
+        own = [(t, m) for t, m in step_topics + other_topics if t not in self.fed]
+        super().__init__(bus, writer, topics=own)
+        for topic in self.step_topics:
+            if topic in self.fed:
+                msg_type = self._types[topic]
+                writer.add_topic(topic, msg_type, self.qos_for(topic, msg_type))
+        if self.fed:
+            self._node.create_subscription(
+                TOPIC_RECORD_FEED, UINT8_MULTI_ARRAY, self._on_feed, qos=QOS_LOCKSTEP, raw=True
+            )
         writer.add_topic(TOPIC_CLOCK, msgs.CLOCK, QOS_CLOCK)
         writer.add_topic(TOPIC_CONTROL, STRING, QOS_LOCKSTEP)
+
+    def _on_feed(self, data: bytes) -> None:
+        """A record feed's message: each of its fed topics' messages as if it came on its own
+        (a bus callback: a malformed message is a recording problem, not raised).
+        """
+        try:
+            items = self._feed.unpack(data)
+        except ValueError as exc:
+            self.duplicates.append(str(exc))
+            return
+        fed, types = self.fed, self._types
+        for topic, cdr in items:
+            if topic in fed:
+                self.record_cdr(topic, types[topic], cdr)
 
     def record_cdr(self, topic: str, msg_type: str, data: bytes) -> None:
         t = stamp_ns_from_cdr(data)
@@ -88,10 +123,51 @@ class LockstepRecorder(Recorder):
             self.duplicates.append(f"{topic} for step {k} arrived after that step was written")
             return
         box = self._buf.setdefault(k, {})
-        if topic in box:
+        if topic in box or k in self._blocks:
             self.duplicates.append(f"second message on {topic} for step {k}")
             return
         box[topic] = bytes(data)
+
+    def record_block(self, k: int, layout: tuple[tuple[str, int, int], ...], blob: bytes) -> None:
+        """Step k's per-step messages in one piece, each stamped k h: ``layout``
+        ``((topic, start, size), ...)`` says where each lies in ``blob`` (a
+        ``maglev_interfaces.codec.CdrBlock``'s).  The file gets what :meth:`record_cdr` of each
+        message the plan records at k would give it; the writer gets one call for the step.
+
+        Raises ValueError when step k is recorded already, a message is not stamped k h, or the
+        block lacks a topic the plan records at k.
+        """
+        if k <= self.flushed or k in self._buf or k in self._blocks:
+            raise ValueError(f"step {k} is recorded already")
+        full = k % self.every == 0
+        bid, n = self._block_ids.get((layout, full)) or self._add_block(layout, k)
+        if n:
+            _topic, start, size = layout[0]
+            t = stamp_ns_from_cdr(memoryview(blob)[start : start + size])
+            if t != k * self.h_ns:
+                raise ValueError(f"step {k}: the block's messages are stamped {t} ns")
+        self._blocks[k] = (bid, n, blob)
+
+    def _add_block(self, layout: tuple[tuple[str, int, int], ...], k: int) -> tuple[int, int]:
+        """Register with the writer the block layout of the messages recorded at step k (in the
+        per-step topics' order); returns (its id, its messages).
+        """
+        at = {topic: (start, size) for topic, start, size in layout}
+        strange = sorted(set(at) - self._step_set)
+        if strange:
+            raise ValueError(f"block of step {k}: not per-step topics {strange}")
+        due = [t for t in self.step_topics if self.records(t, k)]
+        missing = [t for t in due if t not in at]
+        if missing:
+            raise ValueError(f"block of step {k}: no message on {', '.join(missing)}")
+        entries = tuple((t, self._types[t]) + at[t] for t in due)
+        for topic, msg_type, *_ in entries:
+            if topic not in self._subs and not self.writer.has_topic(topic):
+                self.writer.add_topic(topic, msg_type, self.qos_for(topic, msg_type))
+        bid = len(self._block_ids)
+        self.writer.add_block(bid, entries)
+        self._block_ids[(layout, k % self.every == 0)] = (bid, len(entries))
+        return bid, len(entries)
 
     def records(self, topic: str, k: int) -> bool:
         """True if the per-step ``topic`` is recorded at step ``k`` (its topics, ``every``)."""
@@ -121,12 +197,17 @@ class LockstepRecorder(Recorder):
         return len(self.step_topics) if k % self.every == 0 else len(self._every_step)
 
     def step_complete(self, k: int) -> bool:
+        if k in self._blocks:
+            return True
         box = self._buf.get(k)
         if box is None:
             return self._expected(k) == 0
         return len(box) == self._expected(k)
 
     def _write_step(self, k: int) -> None:
+        if k in self._blocks:
+            self._write_block(k)
+            return
         box = self._buf.pop(k, {})
         t = k * self.h_ns
         items = [
@@ -136,6 +217,21 @@ class LockstepRecorder(Recorder):
         # /clock in the same batch: a step reaches the file whole (one frame to a writer process)
         items.append((TOPIC_CLOCK, msgs.CLOCK, msgs.clock_cdr(t)))
         self.record_many(items)
+        self.flushed = k
+
+    def _write_block(self, k: int) -> None:
+        """Step k recorded in one piece: its block, then what :meth:`_write_step` writes after
+        the per-step messages, at the same log times.
+        """
+        bid, n, blob = self._blocks.pop(k)
+        t = k * self.h_ns
+        if n and t > self.last_t_ns:  # as if the block's messages had been written one by one
+            self.last_t_ns = t
+        more = self._other.pop(k, [])
+        more.append((TOPIC_CLOCK, msgs.CLOCK, msgs.clock_cdr(t)))
+        more = self._timed(more)
+        self.writer.write_block(bid, blob, t, more)
+        self.count += n + len(more)
         self.flushed = k
 
     def flush(self, completed: int) -> int:
@@ -180,12 +276,14 @@ class LockstepRecorder(Recorder):
             k = self.flushed + 1
             due = self.step_topics if k % self.every == 0 else self._every_step
             missing = [t for t in self.step_topics if t in due and t not in self._buf.get(k, {})]
-            if missing:
+            if missing and k not in self._blocks:
                 problems.append(f"step {k}: no message on {', '.join(missing)}")
             self._write_step(k)
         for k in sorted(self._buf):
             self.discarded += len(self._buf[k])
         self._buf.clear()
+        self.discarded += sum(n for _bid, n, _blob in self._blocks.values())
+        self._blocks.clear()
         for k in sorted(self._other):
             for topic, mt, data in self._other[k]:
                 Recorder.record_cdr(self, topic, mt, data)

@@ -209,7 +209,8 @@ def claim_output(path: Path, overwrite: bool, metadata_yaml: bool) -> io.Buffere
 class RunWriter:
     """What records a run (the recorders' interface): :class:`McapRunWriter` in this process,
     ``writer_process.McapWriterProcess`` in a child.  Subclasses implement ``add_topic``,
-    ``has_topic``, ``write_many``, ``flush``, ``close`` and ``closed``.
+    ``has_topic``, ``write_many``, ``add_block``, ``write_block``, ``flush``, ``close`` and
+    ``closed``.
     """
 
     def write(
@@ -225,6 +226,20 @@ class RunWriter:
 
     def write_many(self, items) -> None:  # pragma: no cover - the subclasses' own
         raise NotImplementedError
+
+    def add_block(self, block_id: int, entries: tuple[tuple[str, str, int, int], ...]) -> None:
+        """Name a block layout (see :meth:`write_block`): ``entries`` ``(topic, msg_type, start,
+        size)``, each a registered topic's message at ``blob[start:start + size]``.
+        """
+        raise NotImplementedError  # pragma: no cover - the subclasses' own
+
+    def write_block(self, block_id: int, blob: bytes, log_time_ns: int, more=()) -> None:
+        """Append the messages that layout ``block_id`` places in ``blob``, all at
+        ``log_time_ns``, then the items ``more`` (as for :meth:`write_many`): what
+        :meth:`write_many` of the messages cut out of ``blob`` writes, in one piece for a
+        whole step.
+        """
+        raise NotImplementedError  # pragma: no cover - the subclasses' own
 
     def close(self) -> None:  # pragma: no cover - the subclasses' own
         raise NotImplementedError
@@ -293,6 +308,7 @@ class McapRunWriter(RunWriter):
         self._writer.start(profile="ros2", library="maglev_runtime.recording (mcap-python)")
         self._schemas: dict[str, int] = {}
         self._topics: dict[str, _Topic] = {}
+        self._blocks: dict[int, tuple[tuple[str, str, int, int], ...]] = {}
         self._max_age = max_chunk_age_s
         self._chunk_opened_at: float | None = None
         self._lock = threading.RLock()
@@ -356,6 +372,27 @@ class McapRunWriter(RunWriter):
     def has_topic(self, topic: str) -> bool:
         """True once ``topic`` has a channel in the file."""
         return topic in self._topics
+
+    def add_block(self, block_id: int, entries: tuple[tuple[str, str, int, int], ...]) -> None:
+        """Name a block layout (see :meth:`RunWriter.add_block`); ``ValueError`` for a topic that
+        is not registered with that type.
+        """
+        with self._lock:
+            self._check_open()
+            for topic, msg_type, _start, _size in entries:
+                t = self._topics.get(topic)
+                if t is None or t.msg_type != msg_type:
+                    raise ValueError(
+                        f"block {block_id}: topic {topic} is not registered as {msg_type}"
+                    )
+            self._blocks[block_id] = tuple(entries)
+
+    def write_block(self, block_id: int, blob: bytes, log_time_ns: int, more=()) -> None:
+        """See :meth:`RunWriter.write_block`."""
+        t = int(log_time_ns)
+        items = [(tp, mt, blob[s : s + n], t, None) for tp, mt, s, n in self._blocks[block_id]]
+        items += more
+        self.write_many(items)
 
     # ------------------------------------------------------------------ hot path
     def write_many(self, items) -> None:

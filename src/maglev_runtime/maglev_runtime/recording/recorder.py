@@ -145,6 +145,14 @@ class Recorder:
         """Write ``(topic, msg_type, data)`` items as one batch, each as :meth:`record_cdr`
         would.
         """
+        batch = self._timed(items)
+        self.writer.write_many(batch)
+        self.count += len(batch)
+
+    def _timed(self, items) -> list[tuple[str, str, bytes, int, None]]:
+        """``(topic, msg_type, data)`` items as the writer's items, each at its log time (its
+        stamp, or the latest sim time if unstamped); registers a topic new to the file.
+        """
         batch = []
         for topic, msg_type, data in items:
             if is_stamped_first(msg_type):
@@ -156,8 +164,7 @@ class Recorder:
             if topic not in self._subs and not self.writer.has_topic(topic):
                 self.writer.add_topic(topic, msg_type, self.qos_for(topic, msg_type))
             batch.append((topic, msg_type, bytes(data), t, None))
-        self.writer.write_many(batch)
-        self.count += len(batch)
+        return batch
 
     def record(self, topic: str, msg_type: str, cdr: bytes, t_ns: int) -> None:
         """Direct in-process path: write ``cdr`` at sim time ``t_ns`` without the bus."""

@@ -3,11 +3,12 @@
 Writing a step to MCAP (the mcap library's records, message indexes, zstd chunks) is pure
 Python and took ~20 % of a ``--mode single`` run's wall time, all on the thread that also
 drives the lock-step (py-spy, reference scenario).  :class:`McapWriterProcess` has the writer
-interface the recorders use (``add_topic``, ``has_topic``, ``write``, ``write_many``, ``flush``,
-``close``); it forks a child that owns a :class:`McapRunWriter` and sends it every call as one
-pickled frame, so the run's thread pays one ``pickle`` and one copy per recorded step and the
-file is written on the other core.  The child runs the same calls in the same order: the file
-holds the same messages as an in-process writer's.
+interface the recorders use (``add_topic``, ``has_topic``, ``write``, ``write_many``,
+``add_block``, ``write_block``, ``flush``, ``close``); it forks a child that owns a
+:class:`McapRunWriter` and sends it every call as one pickled frame, so the run's thread pays one
+``pickle`` and one copy per recorded step and the file is written on the other core.  The child
+runs the same calls in the same order: the file holds the same messages as an in-process
+writer's.
 
 The frames go through a ring in shared memory (:class:`_Ring`), not through the pipe itself:
 a ~40 kB step written into a pipe cost the run's thread 35-110 us (the kernel's copy and the
@@ -60,7 +61,7 @@ from maglev_runtime.recording.mcap_writer import (
 
 _STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
 #: the writer methods a frame may call
-_CALLS = ("add_topic", "write_many", "flush")
+_CALLS = ("add_topic", "write_many", "add_block", "write_block", "flush")
 #: shared ring for the frames [bytes]: ~200 steps of the reference run (touched pages only)
 RING_BYTES = 8 << 20
 _U32 = struct.Struct("<I")
@@ -93,6 +94,7 @@ class McapWriterProcess(RunWriter):
         kwargs["overwrite"] = True  # claimed above
         self._types: dict[str, str] = {}
         self._closed = False
+        self._blocks: set[int] = set()
         self._ring = _Ring(RING_BYTES)
         #: last bell at / the child has read up to (absolute ring positions)
         self._bell_at = self._tail = 0
@@ -151,6 +153,30 @@ class McapWriterProcess(RunWriter):
             if types.get(topic) != msg_type:
                 self._check_type(topic, msg_type)
         self._send("write_many", items)
+
+    def add_block(self, block_id: int, entries: tuple[tuple[str, str, int, int], ...]) -> None:
+        """Name a block layout (see :meth:`McapRunWriter.add_block`), checked here."""
+        entries = tuple(entries)
+        for topic, msg_type, _start, _size in entries:
+            if self._types.get(topic) != msg_type:
+                raise ValueError(
+                    f"block {block_id}: topic {topic} is not registered as {msg_type}"
+                )
+        self._blocks.add(block_id)
+        self._send("add_block", block_id, entries)
+
+    def write_block(self, block_id: int, blob: bytes, log_time_ns: int, more=()) -> None:
+        """A step's messages in one piece (see :meth:`McapRunWriter.write_block`): the child
+        cuts them out of ``blob``.
+        """
+        if block_id not in self._blocks:
+            raise ValueError(f"block {block_id} has no layout (add_block first)")
+        more = list(more)
+        types = self._types
+        for topic, msg_type, *_ in more:
+            if types.get(topic) != msg_type:
+                self._check_type(topic, msg_type)
+        self._send("write_block", block_id, blob, int(log_time_ns), more)
 
     def flush(self) -> None:
         """Finish the open chunk and push everything to the OS (in the child, in order)."""

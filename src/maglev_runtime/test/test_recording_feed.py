@@ -1,0 +1,163 @@
+"""A step recorded in one piece: record feeds (a process's messages of a step as one bus
+message) and blocks (a step's messages as one writer call) give the bag the per-topic path
+gives, and refuse what they cannot record.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from maglev_interfaces import msgs
+from maglev_interfaces.codec import CdrBlock, JointStateCodec
+from maglev_interfaces.qos import QOS_LOCKSTEP
+from maglev_interfaces.record_feed import TOPIC_RECORD_FEED, UINT8_MULTI_ARRAY
+from maglev_runtime.bus.inproc import InprocBus
+from maglev_runtime.recording import McapRunWriter, read_run
+from maglev_runtime.recording.feed import RecordFeed
+from maglev_runtime.recording.lockstep_recorder import LockstepRecorder
+from maglev_runtime.recording.writer_process import McapWriterProcess
+
+JS = msgs.JOINT_STATE
+H = 1_000_000
+CODECS = {
+    "/a": JointStateCodec(["x", "y"], ("position", "velocity")),
+    "/b": JointStateCodec(["z"], ("position",)),
+    "/c": JointStateCodec(["u", "v", "w"], ("effort",)),
+}
+TOPICS = [(t, JS) for t in CODECS]
+
+
+def _arrays(k):
+    rng = np.random.default_rng(k)
+    return {t: [rng.normal(size=c.n) for _ in c.fields] for t, c in CODECS.items()}
+
+
+def _messages(k):
+    return {t: CODECS[t].encode(k * H, *a) for t, a in _arrays(k).items()}
+
+
+def _recorder(path, bus=None, writer=McapRunWriter, **kw):
+    return LockstepRecorder(bus or InprocBus(), writer(path), TOPICS, [], H, **kw)
+
+
+def _payloads(path):
+    r = read_run(path)
+    return {t: (list(r[t].times), r[t].raw) for t in sorted(r.topics)}
+
+
+def _per_topic_bag(path, steps, **kw):
+    rec = _recorder(path, **kw)
+    for k in range(steps):
+        for t, data in _messages(k).items():
+            rec.record_cdr(t, JS, data)
+        rec.flush(k)
+    assert rec.finish(steps - 1) == []
+    rec.close()
+    return _payloads(path)
+
+
+@pytest.mark.parametrize("writer", [McapRunWriter, McapWriterProcess])
+@pytest.mark.parametrize("every", [1, 3])
+def test_a_block_per_step_gives_the_per_topic_bag(tmp_path, writer, every):
+    steps = 8
+    ref = _per_topic_bag(tmp_path / "ref.mcap", steps, every=every, every_step={"/b"})
+    rec = _recorder(tmp_path / "blk.mcap", writer=writer, every=every, every_step={"/b"})
+    block = CdrBlock(CODECS)
+    for k in range(steps):
+        for t, a in _arrays(k).items():
+            block.put(t, *a)
+        rec.record_block(k, block.layout, block.data(k * H))
+        assert rec.flush(k) == k
+    assert rec.finish(steps - 1) == []
+    assert rec.count == sum(1 + (3 if k % every == 0 else 1) for k in range(steps))
+    rec.close()
+    assert _payloads(tmp_path / "blk.mcap") == ref
+
+
+def test_a_block_is_refused_when_it_cannot_be_recorded(tmp_path):
+    rec = _recorder(tmp_path / "r.mcap")
+    block = CdrBlock(CODECS)
+    rec.record_block(0, block.layout, block.data(0))
+    with pytest.raises(ValueError, match="step 0 is recorded already"):
+        rec.record_block(0, block.layout, block.data(0))
+    with pytest.raises(ValueError, match="stamped 5000000 ns"):
+        rec.record_block(1, block.layout, block.data(5 * H))
+    short = CdrBlock({t: CODECS[t] for t in ("/a", "/b")})
+    with pytest.raises(ValueError, match="no message on /c"):
+        rec.record_block(1, short.layout, short.data(H))
+    odd = CdrBlock(dict(CODECS, **{"/d": CODECS["/b"]}))
+    with pytest.raises(ValueError, match=r"not per-step topics \['/d'\]"):
+        rec.record_block(1, odd.layout, odd.data(H))
+    rec.close()
+
+
+def test_writers_refuse_a_block_of_unregistered_topics(tmp_path):
+    for cls in (McapRunWriter, McapWriterProcess):
+        w = cls(tmp_path / f"{cls.__name__}.mcap")
+        w.add_topic("/a", JS)
+        with pytest.raises(ValueError, match="not registered as"):
+            w.add_block(0, (("/a", JS, 0, 10), ("/b", JS, 10, 5)))
+        with pytest.raises(ValueError, match="not registered as"):
+            w.add_block(0, (("/a", msgs.CLOCK, 0, 10),))
+        w.close()
+    w = McapWriterProcess(tmp_path / "p.mcap")
+    with pytest.raises(ValueError, match="block 3 has no layout"):
+        w.write_block(3, b"", 0)
+    w.close()
+
+
+def _feed_bus():
+    bus = InprocBus()
+    pub = bus.create_node("vehicle_node").create_publisher(
+        TOPIC_RECORD_FEED, UINT8_MULTI_ARRAY, QOS_LOCKSTEP
+    )
+    return bus, pub
+
+
+def test_a_fed_recorder_writes_the_bag_of_the_per_topic_path(tmp_path):
+    """/a and /b come in the feed (in the publisher's order, an unsafe step's partial outputs
+    dropped), /c on its own topic: the bag equals the per-topic one.
+    """
+    steps = 6
+    ref = _per_topic_bag(tmp_path / "ref.mcap", steps)
+    bus, pub = _feed_bus()
+    rec = _recorder(tmp_path / "fed.mcap", bus=bus, fed={"/a", "/b"})
+    assert rec.fed == {"/a", "/b"} and rec.topics == ["/c"]
+    c_pub = bus.create_node("controller").create_publisher("/c", JS, QOS_LOCKSTEP)
+    feed = RecordFeed(pub, ["/b", "/a"])
+    for k in range(steps):
+        m = _messages(k)
+        if k == 2:
+            feed.add(-H, "/b", m["/b"])  # an earlier step that never completed
+        feed.add(k * H, "/b", m["/b"])
+        assert feed.sent == k
+        feed.add(k * H, "/a", m["/a"])
+        c_pub.publish_cdr(m["/c"])
+        bus.spin_once(0.0)
+        rec.flush(k)
+    assert feed.sent == steps and feed._pending == {}
+    assert rec.finish(steps - 1) == []
+    rec.close()
+    assert _payloads(tmp_path / "fed.mcap") == ref
+
+
+def test_a_feed_refuses_a_topic_it_does_not_carry_and_one_published_twice():
+    _bus, pub = _feed_bus()
+    with pytest.raises(ValueError, match="at least one topic"):
+        RecordFeed(pub, [])
+    feed = RecordFeed(pub, ["/a", "/b"])
+    with pytest.raises(ValueError, match="none of its topics"):
+        feed.add(0, "/c", b"")
+    feed.add(0, "/a", b"1")
+    with pytest.raises(RuntimeError, match="published twice"):
+        feed.add(0, "/a", b"1")
+
+
+def test_a_malformed_feed_message_is_a_recording_problem(tmp_path):
+    bus, pub = _feed_bus()
+    rec = _recorder(tmp_path / "r.mcap", bus=bus, fed={"/a"})
+    pub.publish_cdr(b"\x00\x01\x00\x00garbage")
+    bus.spin_once(0.0)
+    assert rec.duplicates and "record_feed" in rec.duplicates[0]
+    rec.close()
