@@ -25,7 +25,7 @@ from maglev_runtime.bus.base import Bus
 from maglev_runtime.bus.router import load_config_file, parse_tcp_endpoint
 from maglev_runtime.executor import Executor
 from maglev_runtime.heap import process_main
-from maglev_runtime.lockstep import LockstepNode
+from maglev_runtime.lockstep import LockstepNode, share_acks
 from maglev_runtime.recording.feed import RecordFeed
 
 
@@ -274,8 +274,13 @@ def run_node(
             attach_feed(nodes)
         # the clock's stop comes once every node's last step is acknowledged and recorded:
         # the executor runs until then, so closing the session cannot lose our last messages
+        # the hosted nodes of a container acknowledge their steps together
+        acks = [share_acks([n.ls for n in nodes]).flush] if len(nodes) > 1 else []
         Executor(
-            bus, [n.ls for n in nodes], interrupted=lambda: signals[0] if signals else None
+            bus,
+            [n.ls for n in nodes],
+            interrupted=lambda: signals[0] if signals else None,
+            after_round=acks,
         ).spin()
         rc = report_exit(nodes)
     finally:

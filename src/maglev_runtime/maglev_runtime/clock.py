@@ -200,9 +200,13 @@ class SimClock:
     # ------------------------------------------------------------- callbacks
     def _on_done(self, data: bytes) -> None:
         try:
-            t_ns, name = msgs.header_from_cdr(data)
+            t_ns, names = msgs.header_from_cdr(data)
         except ValueError:
             return  # not an acknowledgement of ours (a tool's message)
+        for name in names.split(","):  # the nodes of one process acknowledge together
+            self._acknowledged(name, t_ns)
+
+    def _acknowledged(self, name: str, t_ns: int) -> None:
         if name not in self.last_done:
             return  # a tool or a node of no concern
         try:

@@ -44,6 +44,8 @@ class Executor:
     nodes : the nodes, in the order they get to work within one round (deterministic)
     idle_wait_s : when no node could do anything, wait this long [s] for the next message
     interrupted : returns a signal name once the process must stop (SIGINT/SIGTERM), else None
+    after_round : called after every round, once each node has worked (e.g. a process's
+        acknowledgements sent together: :class:`~maglev_runtime.lockstep.AckBatch`)
     """
 
     def __init__(
@@ -52,11 +54,13 @@ class Executor:
         nodes: Iterable[ExecutableNode] = (),
         idle_wait_s: float = 0.05,
         interrupted: Callable[[], str | None] | None = None,
+        after_round: Iterable[Callable[[], None]] = (),
     ) -> None:
         self.bus = bus
         self.nodes: list[ExecutableNode] = list(nodes)
         self.idle_wait_s = float(idle_wait_s)
         self.interrupted = interrupted
+        self.after_round = list(after_round)
         #: the signal that interrupted the run, once one did
         self.signal: str | None = None
 
@@ -88,6 +92,8 @@ class Executor:
             # deliver before each node: what the previous one published reaches it in this round
             self._deliver(0.0, active)
             progressed = n.work() or progressed
+        for fn in self.after_round:
+            fn()
         if not progressed:
             self._deliver(self.idle_wait_s, active)
         return True

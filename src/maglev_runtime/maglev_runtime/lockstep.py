@@ -164,6 +164,8 @@ class LockstepNode:
         self._router_lost_since: float | None = None
         self._final_diag_sent = False
         self._ended_at: float | None = None
+        #: the process's shared acknowledgements (:func:`share_acks`), else None: sent at once
+        self._acks: AckBatch | None = None
         # data subscriptions first, the control subscription last: the clock's discovery
         # barrier looks for the control subscription, so once it sees it every input is routed
         for topic, codec in subscriptions.items():
@@ -327,6 +329,8 @@ class LockstepNode:
         if kind not in FAIL_KINDS:
             raise ValueError(f"failure kind {kind!r}; allowed: {FAIL_KINDS}")
         self.failure = {"kind": kind, "reason": reason, "step": self.k}
+        if self._acks is not None:  # the steps done before the failure, acknowledged first
+            self._acks.flush()
         self._ctl_pub.publish(
             control_msg(cmd="fail", kind=kind, reason=reason, step=self.k, **{"from": self.name})
         )
@@ -393,7 +397,10 @@ class LockstepNode:
             self.counters.steps += 1
             if self.diag_every > 0 and self.k % self.diag_every == 0 and self.k < self.n_steps:
                 self.publish_diagnostics()
-            self._done_pub.publish_cdr(msgs.header_cdr(k * self.h_ns, self.name))
+            if self._acks is not None:
+                self._acks.add(k * self.h_ns, self.name)
+            else:
+                self._done_pub.publish_cdr(msgs.header_cdr(k * self.h_ns, self.name))
 
     def publish_diagnostics(self, final: bool = False) -> None:
         """Counters (and ``diag_extra``) on /diagnostics, stamped with the last completed step."""
@@ -417,3 +424,41 @@ class LockstepNode:
 
     def destroy(self) -> None:
         self.node.destroy()
+
+
+class AckBatch:
+    """The step acknowledgements of the nodes of one process, sent together: :meth:`flush` (the
+    executor's, after every round) publishes one ``/maglev/step_done`` per step for every node
+    that finished it in the round, ``frame_id`` their names comma separated, in step order.
+
+    In a container the nodes finish a step within one round of the executor, so a step costs
+    the process one acknowledgement per step value (two: the controllers finish a step one round
+    before the guideway and the vehicle) instead of one per node, and the clock as many
+    deliveries.
+    """
+
+    def __init__(self, publisher) -> None:
+        self._pub = publisher
+        self._due: dict[int, list[str]] = {}
+
+    def add(self, t_ns: int, name: str) -> None:
+        """Node ``name`` finished the step stamped ``t_ns``."""
+        self._due.setdefault(t_ns, []).append(name)
+
+    def flush(self) -> None:
+        """Publish what is due."""
+        if not self._due:
+            return
+        due, self._due = self._due, {}
+        for t_ns in sorted(due):
+            self._pub.publish_cdr(msgs.header_cdr(t_ns, ",".join(due[t_ns])))
+
+
+def share_acks(nodes: list[LockstepNode]) -> AckBatch:
+    """One :class:`AckBatch` for the lock-stepped ``nodes`` of a process (the first one's
+    acknowledgement publisher sends it); call its ``flush`` after every executor round.
+    """
+    batch = AckBatch(nodes[0]._done_pub)
+    for n in nodes:
+        n._acks = batch
+    return batch

@@ -199,3 +199,60 @@ def test_deadlines_count_late_acknowledgements_per_node():
     rep = d.report(completed=2, wall_s=0.004)
     assert rep["deadline_misses"] == {"a": 1, "b": 1}
     assert abs(rep["max_late_s"]["a"] - 0.0011) < 1e-9 and rep["rtf"] == 0.5
+
+
+def test_the_nodes_of_a_process_acknowledge_together_after_each_round():
+    """Two sinks with shared acknowledgements: one message per step for both, in step order,
+    only after the executor's round; a failure sends the steps done before it first; the
+    clock takes each name of a shared acknowledgement as that node's.
+    """
+    from maglev_runtime.lockstep import share_acks
+
+    bus = InprocBus()
+    s1, s2 = Sink(bus, name="s1"), Sink(bus, name="s2", raise_at=3)
+    batch = share_acks([s1.ls, s2.ls])
+    send, grant, acks, ctl = _tools(bus)
+    for k in range(5):
+        send(A, k), send(B, k)
+    grant(1)
+    ex = Executor(bus, [s1.ls, s2.ls], idle_wait_s=0.0, after_round=[batch.flush])
+    bus.spin_once(0.0)
+    s1.ls.work(), s2.ls.work()
+    bus.spin_once(0.0)
+    assert acks == []  # not before the round's end
+    ex.spin_once()
+    bus.spin_once(0.0)
+    assert acks == [("s1,s2", 0), ("s1,s2", 1)]
+    grant(4)
+    for _ in range(4):
+        ex.spin_once()
+    bus.spin_once(0.0)
+    # s2 failed at step 3: its steps 2 acknowledged before its failure report
+    assert acks[2] == ("s1,s2", 2) and ("s1", 3) in acks and ("s2", 3) not in acks
+    assert ctl[0]["cmd"] == "fail" and ctl[0]["from"] == "s2" and ctl[0]["step"] == 3
+
+
+def test_the_clock_counts_a_shared_acknowledgement_for_each_node_and_refuses_repeats():
+    bus = InprocBus()
+    node = bus.create_node("tool")
+    done = node.create_publisher(TOPIC_DONE, HEADER)
+    clock = SimClock(bus, H, 5, ["a", "b"])
+    done.publish_cdr(msgs.header_cdr(0, "a,b"))
+    done.publish_cdr(msgs.header_cdr(H, "a,ghost"))  # a tool's name is ignored
+    bus.spin_once(0.0)
+    assert clock.last_done == {"a": 1, "b": 0} and clock.violations == []
+    done.publish_cdr(msgs.header_cdr(H, "b,a"))
+    bus.spin_once(0.0)
+    assert clock.last_done == {"a": 1, "b": 1}
+    assert clock.violations == [
+        "node a acknowledged step 1 after step 1 (two nodes claiming the role a?)"
+    ]
+
+
+def test_after_round_runs_after_every_round_of_the_executor():
+    bus = InprocBus()
+    sink = Sink(bus, n_steps=1)
+    rounds = []
+    ex = Executor(bus, [sink.ls], idle_wait_s=0.0, after_round=[lambda: rounds.append(1)])
+    ex.spin_once(), ex.spin_once()
+    assert rounds == [1, 1]
