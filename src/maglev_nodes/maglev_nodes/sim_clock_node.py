@@ -34,7 +34,14 @@ from maglev_nodes.record_plan import RECORD_ALL, SUMMARY_TOPICS, RecordPlan, rec
 from maglev_runtime.bus import create_bus
 from maglev_runtime.bus.base import Bus
 from maglev_runtime.bus.router import DEFAULT_ROUTER, RouterHandle, ensure_router
-from maglev_runtime.clock import COMPLETED, FAILED, INTERRUPTED, UNSTABLE, SimClock
+from maglev_runtime.clock import (
+    COMPLETED,
+    DEFAULT_WINDOW,
+    FAILED,
+    INTERRUPTED,
+    UNSTABLE,
+    SimClock,
+)
 from maglev_runtime.executor import Executor
 from maglev_runtime.heap import process_main
 from maglev_runtime.recording.lockstep_recorder import LockstepRecorder
@@ -140,7 +147,7 @@ class SimClockNode:
         shape: RunShape,
         record: Path | None = None,
         overwrite: bool = False,
-        window: int = 8,
+        window: int = DEFAULT_WINDOW,
         stall_timeout_s: float = 5.0,
         discovery_timeout_s: float = 60.0,
         drain_s: float = 3.0,
@@ -250,7 +257,12 @@ def _parser() -> argparse.ArgumentParser:
         default=60.0,
         help="wait this long [s] for every expected node before failing",
     )
-    p.add_argument("--window", type=int, default=8, help="steps granted ahead of the slowest node")
+    p.add_argument(
+        "--window",
+        type=int,
+        default=DEFAULT_WINDOW,
+        help=f"steps granted ahead of the slowest node (default {DEFAULT_WINDOW})",
+    )
     p.add_argument(
         "--realtime",
         action="store_true",

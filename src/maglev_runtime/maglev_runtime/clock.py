@@ -40,6 +40,10 @@ COMPLETED, UNSTABLE, FAILED, INTERRUPTED = "completed", "unstable", "failed", "i
 DISCOVERING, RUNNING, DRAINING, DONE = "discovering", "running", "draining", "done"
 #: how often the clock looks for two nodes claiming one role while running [s]
 DUPLICATE_CHECK_S = 0.2
+#: steps granted ahead of the slowest node: 32 (16 of slack at every renewal) ran the container
+#: layout at RTF 0.87-1.02 against 0.76-0.82 with 8 (4 pairs; per-node: no difference), as its
+#: nodes waited for grants less; memory: the recorder holds at most that many steps
+DEFAULT_WINDOW = 32
 
 
 class RunFailed(RuntimeError):
@@ -148,7 +152,7 @@ class SimClock:
         h_ns: int,
         n_steps: int,
         expected_nodes: list[str],
-        window: int = 8,
+        window: int = DEFAULT_WINDOW,
         stall_timeout_s: float = 5.0,
         discovery_timeout_s: float = 30.0,
         recorder: LockstepRecorder | None = None,
