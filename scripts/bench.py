@@ -838,12 +838,8 @@ def _reference_runs(res: dict, quick: bool) -> None:
         repeats,
         lambda: run_child(["launch", json.dumps(inproc)], 600),
     )
-    ref["mode_processes"] = _attempt(
-        "mode processes",
-        _median_of,
-        repeats,
-        lambda: run_child(["launch", json.dumps({"mode": "processes", "duration_s": ref_s})], 900),
-    )
+    per_node = {"mode": "processes", "duration_s": ref_s}
+    _with_and_without_feed(ref, "mode_processes", "mode processes", per_node, repeats)
     composed = {"mode": "processes", "duration_s": ref_s, "layout": "composed"}
     ref["mode_composed"] = _attempt(
         "mode processes, composed layout",
@@ -852,21 +848,28 @@ def _reference_runs(res: dict, quick: bool) -> None:
         lambda: run_child(["launch", json.dumps(composed)], 900),
     )
     container = {"mode": "processes", "duration_s": ref_s, "layout": "container"}
-    ref["mode_container"] = _attempt(
-        "mode processes, container layout",
-        _median_of,
-        repeats,
-        lambda: run_child(["launch", json.dumps(container)], 900),
+    _with_and_without_feed(
+        ref, "mode_container", "mode processes, container layout", container, repeats
     )
-    # side by side: the recorder subscribed to every topic (before the record feeds)
-    for key, spec in (("mode_processes", {}), ("mode_container", container)):
-        no_feed = {"mode": "processes", "duration_s": ref_s, **spec, "record_feed": False}
-        ref[f"{key}_no_feed"] = _attempt(
-            f"{key.replace('_', ' ')}, no record feed",
-            _median_of,
-            repeats,
-            lambda no_feed=no_feed: run_child(["launch", json.dumps(no_feed)], 900),
-        )
+
+
+def _with_and_without_feed(ref: dict, key: str, name: str, spec: dict, repeats: int) -> None:
+    """``ref[key]`` and ``ref[key + "_no_feed"]`` (``--record-feed off``: the recorder
+    subscribed to every topic) from alternating runs, so that the machine's drift does not
+    decide the comparison.
+    """
+    runs: dict[str, list] = {key: [], f"{key}_no_feed": []}
+
+    def pairs() -> None:
+        for _ in range(repeats):
+            for k, feed in ((key, True), (f"{key}_no_feed", False)):
+                runs[k].append(
+                    run_child(["launch", json.dumps(dict(spec, record_feed=feed))], 900)
+                )
+
+    err = _attempt(f"{name}, with and without record feeds (alternating)", pairs)
+    for k, got in runs.items():
+        ref[k] = _median(got) if got else err
 
 
 def _lockstep(res: dict) -> dict | None:
@@ -1000,7 +1003,11 @@ def _median_of(n: int, fn) -> dict:
     """The run with the median RTF of ``n`` runs of ``fn``, with every run's RTF in
     ``rtf_runs``.
     """
-    runs = [fn() for _ in range(n)]
+    return _median([fn() for _ in range(n)])
+
+
+def _median(runs: list[dict]) -> dict:
+    """The run with the median RTF of ``runs``, with every run's RTF in ``rtf_runs``."""
     ok = [r for r in runs if r.get("rtf") is not None]
     if not ok:
         return runs[-1]

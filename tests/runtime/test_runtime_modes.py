@@ -89,10 +89,21 @@ def _summary(d):
     return json.loads((d / "summary.json").read_text())
 
 
+def _channels(path):
+    """{topic: channel id} of a bag (the ids are in every message record)."""
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        return {c.topic: c.id for c in make_reader(f).get_summary().channels.values()}
+
+
 def _assert_bus_runs_identical(runs):
     ra, rb = read_run(runs["processes"][1] / "run.mcap"), read_run(runs["single"][1] / "run.mcap")
     assert ra.complete and rb.complete
     assert sorted(ra.topics) == sorted(rb.topics)
+    assert _channels(runs["processes"][1] / "run.mcap") == _channels(
+        runs["single"][1] / "run.mcap"
+    )
     for topic in sorted(ra.topics):
         if topic in TIMING_TOPICS:
             assert len(ra[topic]) == len(rb[topic]), topic
@@ -115,6 +126,7 @@ def _assert_direct_bag_identical(path, bus_run):
     rd = read_run(path)
     assert rd.complete
     assert sorted(rd.topics) == sorted(bus_run.topics)
+    assert set(_channels(path).items()) <= set(_channels(bus_run.path).items())
     assert len(rd["/diagnostics"]) == 0 < len(bus_run["/diagnostics"])
     for topic in sorted(rd.topics):
         if topic in TIMING_TOPICS:

@@ -220,24 +220,26 @@ class CdrBlock:
         #: ``((topic, start, size), ...)``: where each message lies in :meth:`data`
         self.layout: tuple[tuple[str, int, int], ...] = tuple(spans)
         self._stamps = tuple(s + 4 for _t, s, _n in spans)
-        self._puts: dict[str, tuple[tuple[np.ndarray, ...], tuple[int]]] = {}
+        self._puts: dict[str, tuple[tuple[np.ndarray, ...], tuple[int], tuple[str, ...]]] = {}
         for (topic, s, _n), c in zip(spans, codecs.values()):
             views = tuple(
                 np.frombuffer(self.buf, dtype=_F8, count=c.n, offset=s + c.offsets[f])
                 for f in c.fields
             )  # writable, unaligned views of the buffer's doubles
-            self._puts[topic] = (views, c._shape)
+            self._puts[topic] = (views, c._shape, c.fields)
 
     def put(self, topic: str, *arrays: np.ndarray) -> None:
         """Write ``topic``'s arrays (as for :meth:`JointStateCodec.encode`) into its message."""
-        views, shape = self._puts[topic]
+        views, shape, fields = self._puts[topic]
         if len(arrays) != len(views):
-            raise ValueError(f"{topic}: expected {len(views)} arrays, got {len(arrays)}")
-        for v, a in zip(views, arrays):
+            raise ValueError(
+                f"{topic}: expected {len(views)} arrays ({', '.join(fields)}), got {len(arrays)}"
+            )
+        for v, a, f in zip(views, arrays, fields):
             if type(a) is not np.ndarray or a.shape != shape:
                 a = np.asarray(a, dtype=_F8)
                 if a.shape != shape:  # no broadcasting: a scalar is not an array of n
-                    raise ValueError(f"{topic}: expected shape {shape}, got {a.shape}")
+                    raise ValueError(f"{topic} {f}: expected shape {shape}, got {a.shape}")
             v[...] = a
 
     def data(self, t_ns: int) -> bytes:

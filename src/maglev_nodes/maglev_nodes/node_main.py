@@ -19,6 +19,7 @@ from typing import Any, Callable
 
 from maglev_cosim.bringup import RunModels, build_models
 from maglev_cosim.scenario import Scenario
+from maglev_interfaces.qos import QOS_LOCKSTEP
 from maglev_interfaces.record_feed import TOPIC_RECORD_FEED, UINT8_MULTI_ARRAY
 from maglev_runtime.bus import create_bus
 from maglev_runtime.bus.base import Bus
@@ -221,13 +222,20 @@ def report_exit(nodes: list[Any]) -> int:
     return worst_exit_code(codes)
 
 
-def attach_feed(nodes: list[Any]) -> RecordFeed:
-    """One record feed for the hosted ``nodes`` (every topic they publish), published by the
-    first of them.
+def feed_publisher(bus: Bus, node_name: str):
+    """The publisher of a process's record feed, on a node of its own
+    (``<node_name>_record_feed``): declared before the process's nodes declare themselves ready,
+    as every publisher of theirs.
     """
-    topics = [t for n in nodes for t in n.publications]
-    pub = nodes[0].ls.create_publisher(TOPIC_RECORD_FEED, UINT8_MULTI_ARRAY)
-    feed = RecordFeed(pub, topics)
+    node = bus.create_node(f"{node_name}_record_feed")
+    return node.create_publisher(TOPIC_RECORD_FEED, UINT8_MULTI_ARRAY, QOS_LOCKSTEP)
+
+
+def attach_feed(nodes: list[Any], publisher) -> RecordFeed:
+    """One record feed for the hosted ``nodes`` (every topic they publish) sent with
+    ``publisher`` (:func:`feed_publisher`).
+    """
+    feed = RecordFeed(publisher, [t for n in nodes for t in n.publications])
     for n in nodes:
         n.feed_to(feed)
     return feed
@@ -264,14 +272,15 @@ def run_node(
         print(f"{node_name}: error: {exc}", file=sys.stderr)
         return 1
     try:
+        feed_pub = feed_publisher(bus, node_name) if args.record_feed else None
         try:
             built = build(bus, models, args)
         except ValueError as exc:
             print(f"{node_name}: error: {exc}", file=sys.stderr)
             return 2
         nodes = built if isinstance(built, list) else [built]
-        if args.record_feed:
-            attach_feed(nodes)
+        if feed_pub is not None:
+            attach_feed(nodes, feed_pub)
         # the clock's stop comes once every node's last step is acknowledged and recorded:
         # the executor runs until then, so closing the session cannot lose our last messages
         # the hosted nodes of a container acknowledge their steps together

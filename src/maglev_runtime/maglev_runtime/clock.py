@@ -33,7 +33,7 @@ from maglev_interfaces.lockstep import (
 )
 from maglev_interfaces.qos import QOS_CLOCK, QOS_LOCKSTEP
 from maglev_runtime.bus.base import Bus
-from maglev_runtime.recording.lockstep_recorder import LockstepRecorder
+from maglev_runtime.recording.lockstep_recorder import LockstepRecorder, MissingFeed
 
 #: status of a finished run
 COMPLETED, UNSTABLE, FAILED, INTERRUPTED = "completed", "unstable", "failed", "interrupted"
@@ -42,7 +42,7 @@ DISCOVERING, RUNNING, DRAINING, DONE = "discovering", "running", "draining", "do
 DUPLICATE_CHECK_S = 0.2
 #: steps granted ahead of the slowest node: 32 (16 of slack at every renewal) ran the container
 #: layout at RTF 0.87-1.02 against 0.76-0.82 with 8 (4 pairs; per-node: no difference), as its
-#: nodes waited for grants less; memory: the recorder holds at most that many steps
+#: nodes waited for grants less
 DEFAULT_WINDOW = 32
 
 
@@ -474,6 +474,8 @@ class SimClock:
             return
         try:
             self.recorder.flush(self.completed)
+        except MissingFeed as exc:  # the writer is fine: the bag is closed with what it has
+            raise RunFailed(f"recording failed: {exc}") from exc
         except (OSError, RuntimeError) as exc:
             self.recording_error = str(exc)
             raise RunFailed(f"recording failed: {exc}") from exc

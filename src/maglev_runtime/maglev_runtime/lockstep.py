@@ -355,6 +355,10 @@ class LockstepNode:
         while self.failure is None and self.stop_cmd is None and self._ready():
             self._run_phase()
             ran = True
+        if self._acks is not None and self.k > self.granted:
+            # waiting for the clock: it needs our steps now (and a paced, real-time clock
+            # times each node's acknowledgement, so none waits for the round's end)
+            self._acks.flush()
         self._check_router()
         if self.finished and not self._final_diag_sent:
             self.publish_diagnostics(final=True)
@@ -427,14 +431,20 @@ class LockstepNode:
 
 
 class AckBatch:
-    """The step acknowledgements of the nodes of one process, sent together: :meth:`flush` (the
-    executor's, after every round) publishes one ``/maglev/step_done`` per step for every node
-    that finished it in the round, ``frame_id`` their names comma separated, in step order.
+    """The step acknowledgements of the nodes of one process, sent together: :meth:`flush`
+    publishes one ``/maglev/step_done`` per step for every node that finished it since the last
+    flush, ``frame_id`` their names comma separated, in step order.
 
-    In a container the nodes finish a step within one round of the executor, so a step costs
-    the process one acknowledgement per step value (two: the controllers finish a step one round
-    before the guideway and the vehicle) instead of one per node, and the clock as many
-    deliveries.
+    The executor flushes after every round, a node as soon as it waits for a grant (the clock
+    needs its steps then; a real-time clock's grants keep every node there, so each node's
+    acknowledgement is timed as its own) and before it reports a failure.  In a container the
+    nodes finish a step within one round, so a step costs the process one acknowledgement per
+    step value (two: the controllers finish a step one round before the guideway and the
+    vehicle) instead of one per node, and the clock as many deliveries.
+
+    Parameters
+    ----------
+    publisher : a publisher of ``/maglev/step_done`` (std_msgs/Header) on the process's bus
     """
 
     def __init__(self, publisher) -> None:
@@ -455,8 +465,15 @@ class AckBatch:
 
 
 def share_acks(nodes: list[LockstepNode]) -> AckBatch:
-    """One :class:`AckBatch` for the lock-stepped ``nodes`` of a process (the first one's
-    acknowledgement publisher sends it); call its ``flush`` after every executor round.
+    """One :class:`AckBatch` for the lock-stepped ``nodes`` of a process.
+
+    Parameters
+    ----------
+    nodes : the process's nodes, on one bus; the first one's acknowledgement publisher sends
+
+    Returns
+    -------
+    The batch; call its ``flush`` after every executor round (``Executor(after_round=...)``).
     """
     batch = AckBatch(nodes[0]._done_pub)
     for n in nodes:

@@ -100,11 +100,9 @@ def test_writers_refuse_a_block_of_unregistered_topics(tmp_path):
             w.add_block(0, (("/a", JS, 0, 10), ("/b", JS, 10, 5)))
         with pytest.raises(ValueError, match="not registered as"):
             w.add_block(0, (("/a", msgs.CLOCK, 0, 10),))
+        with pytest.raises(ValueError, match="block 3 has no layout"):
+            w.write_block(3, b"", 0)
         w.close()
-    w = McapWriterProcess(tmp_path / "p.mcap")
-    with pytest.raises(ValueError, match="block 3 has no layout"):
-        w.write_block(3, b"", 0)
-    w.close()
 
 
 def _feed_bus():
@@ -155,9 +153,55 @@ def test_a_feed_refuses_a_topic_it_does_not_carry_and_one_published_twice():
 
 
 def test_a_malformed_feed_message_is_a_recording_problem(tmp_path):
+    """Not raised into the bus: a message that is no feed, an item too short to be stamped."""
+    from maglev_interfaces.record_feed import pack
+
     bus, pub = _feed_bus()
     rec = _recorder(tmp_path / "r.mcap", bus=bus, fed={"/a"})
     pub.publish_cdr(b"\x00\x01\x00\x00garbage")
+    pub.publish_cdr(pack([("/a", b"\x00\x01\x00\x00")]))
     bus.spin_once(0.0)
-    assert rec.duplicates and "record_feed" in rec.duplicates[0]
+    assert len(rec.duplicates) == 2 and "record_feed" in rec.duplicates[0]
+    assert rec.duplicates[1] == "/maglev/record_feed: /a: not a stamped CDR message"
+    assert rec.fed_seen == set()
     rec.close()
+
+
+def test_every_topic_keeps_its_channel_id_whether_it_is_fed_or_not(tmp_path):
+    from mcap.reader import make_reader
+
+    def channels(path):
+        with open(path, "rb") as f:
+            return {c.topic: c.id for c in make_reader(f).get_summary().channels.values()}
+
+    ids = []
+    for name, fed in (("own", set()), ("fed", {"/a", "/c"})):
+        bus, _pub = _feed_bus()
+        _recorder(tmp_path / f"{name}.mcap", bus=bus, fed=fed).close()
+        ids.append(channels(tmp_path / f"{name}.mcap"))
+    assert ids[0] == ids[1] and list(ids[0])[:3] == ["/a", "/b", "/c"]
+
+
+def test_fed_topics_without_any_feed_fail_the_recording_naming_the_cause(tmp_path):
+    """--fed-by without --record-feed: after FEED_SILENCE_STEPS completed steps and no feed
+    message the recording fails with the cause (not a bag of incomplete steps).
+    """
+    from maglev_runtime.recording.lockstep_recorder import FEED_SILENCE_STEPS, MissingFeed
+
+    bus, pub = _feed_bus()
+    rec = _recorder(tmp_path / "r.mcap", bus=bus, fed={"/a", "/b"})
+    c_pub = bus.create_node("controller").create_publisher("/c", JS, QOS_LOCKSTEP)
+    feed = RecordFeed(pub, ["/a"])  # /b's node does not feed
+    for k in range(FEED_SILENCE_STEPS + 2):
+        m = _messages(k)
+        c_pub.publish_cdr(m["/c"])
+        feed.add(k * H, "/a", m["/a"])
+    bus.spin_once(0.0)
+    assert rec.flush(FEED_SILENCE_STEPS - 1) == -1  # waiting, not failing yet
+    with pytest.raises(MissingFeed, match=r"no record feed carried /b while 101 steps.*--record"):
+        rec.flush(FEED_SILENCE_STEPS)
+    # the bag is still closed with what it has: every step incomplete, each one a problem
+    problems = rec.finish(FEED_SILENCE_STEPS)
+    assert len(problems) == FEED_SILENCE_STEPS + 1 and problems[0] == "step 0: no message on /b"
+    rec.close()
+    assert len(read_run(tmp_path / "r.mcap")["/a"]) == FEED_SILENCE_STEPS + 1

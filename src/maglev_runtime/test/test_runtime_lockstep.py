@@ -212,9 +212,13 @@ def test_the_nodes_of_a_process_acknowledge_together_after_each_round():
     s1, s2 = Sink(bus, name="s1"), Sink(bus, name="s2", raise_at=3)
     batch = share_acks([s1.ls, s2.ls])
     send, grant, acks, ctl = _tools(bus)
-    for k in range(5):
+    both = []  # acknowledgements and control messages in the order they were published
+    tool = bus.create_node("tool2")
+    tool.create_subscription(TOPIC_DONE, HEADER, lambda m: both.append(m.frame_id))
+    tool.create_subscription(TOPIC_CONTROL, STRING, lambda m: both.append("control"))
+    grant(4)  # the nodes wait for their inputs, not for the clock
+    for k in range(2):
         send(A, k), send(B, k)
-    grant(1)
     ex = Executor(bus, [s1.ls, s2.ls], idle_wait_s=0.0, after_round=[batch.flush])
     bus.spin_once(0.0)
     s1.ls.work(), s2.ls.work()
@@ -223,13 +227,32 @@ def test_the_nodes_of_a_process_acknowledge_together_after_each_round():
     ex.spin_once()
     bus.spin_once(0.0)
     assert acks == [("s1,s2", 0), ("s1,s2", 1)]
-    grant(4)
-    for _ in range(4):
-        ex.spin_once()
+    for k in range(2, 4):
+        send(A, k), send(B, k)
+    ex.spin_once()
     bus.spin_once(0.0)
-    # s2 failed at step 3: its steps 2 acknowledged before its failure report
-    assert acks[2] == ("s1,s2", 2) and ("s1", 3) in acks and ("s2", 3) not in acks
+    # s2 failed at step 3: the steps done before it acknowledged before its failure report
+    assert acks[2:] == [("s1,s2", 2), ("s1", 3)]
     assert ctl[0]["cmd"] == "fail" and ctl[0]["from"] == "s2" and ctl[0]["step"] == 3
+    assert both[-3:] == ["s1,s2", "s1", "control"]
+
+
+def test_a_node_waiting_for_its_grant_sends_the_acknowledgements_at_once():
+    """As a real-time clock keeps every node at its grant, each node's acknowledgement leaves
+    when that node is done, not at the round's end.
+    """
+    from maglev_runtime.lockstep import share_acks
+
+    bus = InprocBus()
+    s1, s2 = Sink(bus, name="s1"), Sink(bus, name="s2")
+    share_acks([s1.ls, s2.ls])
+    send, grant, acks, _ctl = _tools(bus)
+    send(A, 0), send(B, 0)
+    grant(0)
+    bus.spin_once(0.0)
+    s1.ls.work()
+    bus.spin_once(0.0)
+    assert acks == [("s1", 0)]
 
 
 def test_the_clock_counts_a_shared_acknowledgement_for_each_node_and_refuses_repeats():

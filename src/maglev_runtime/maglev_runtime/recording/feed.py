@@ -12,6 +12,11 @@ class RecordFeed:
 
     A step that never gets all of them (its node found it unsafe and published nothing more)
     is dropped when a later step is sent: the recorder records only completed steps.
+
+    Parameters
+    ----------
+    publisher : a publisher of ``/maglev/record_feed`` (std_msgs/UInt8MultiArray)
+    topics : every topic the process's nodes publish once per step
     """
 
     def __init__(self, publisher, topics: list[str]) -> None:

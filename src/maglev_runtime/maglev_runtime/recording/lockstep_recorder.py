@@ -15,8 +15,19 @@ from maglev_interfaces.lockstep import (
 from maglev_interfaces.qos import QOS_CLOCK, QOS_LOCKSTEP
 from maglev_interfaces.record_feed import TOPIC_RECORD_FEED, UINT8_MULTI_ARRAY, FeedReader
 from maglev_runtime.bus.base import Bus
-from maglev_runtime.recording.mcap_writer import RunWriter
+from maglev_runtime.recording.mcap_writer import RunWriter, default_qos
 from maglev_runtime.recording.recorder import Recorder, stamp_ns_from_cdr
+
+#: completed steps left unwritten, while a fed topic has never come in a feed, that fail the run
+FEED_SILENCE_STEPS = 100
+#: bytes of the shortest stamped CDR message: encapsulation header and builtin_interfaces/Time
+_STAMPED_CDR_MIN = 12
+
+
+class MissingFeed(RuntimeError):
+    """A fed topic never came in a record feed (its node does not feed): the run cannot be
+    recorded whole, though the bag can still be closed with what it has.
+    """
 
 
 class LockstepRecorder(Recorder):
@@ -76,13 +87,15 @@ class LockstepRecorder(Recorder):
         self.write_error: str | None = None
         #: the per-step topics that come in record feeds, not on their own keys
         self.fed = self._step_set & set(fed)
+        #: the fed topics some feed message has carried so far
+        self.fed_seen: set[str] = set()
         self._feed = FeedReader()
+        # every topic's channel in the order given, fed or not: the same channel ids in every
+        # mode and layout (the subscriptions below register them again, idempotently)
+        for topic, msg_type in step_topics + other_topics:
+            writer.add_topic(topic, msg_type, default_qos(topic, msg_type))
         own = [(t, m) for t, m in step_topics + other_topics if t not in self.fed]
         super().__init__(bus, writer, topics=own)
-        for topic in self.step_topics:
-            if topic in self.fed:
-                msg_type = self._types[topic]
-                writer.add_topic(topic, msg_type, self.qos_for(topic, msg_type))
         if self.fed:
             self._node.create_subscription(
                 TOPIC_RECORD_FEED, UINT8_MULTI_ARRAY, self._on_feed, qos=QOS_LOCKSTEP, raw=True
@@ -101,8 +114,13 @@ class LockstepRecorder(Recorder):
             return
         fed, types = self.fed, self._types
         for topic, cdr in items:
-            if topic in fed:
-                self.record_cdr(topic, types[topic], cdr)
+            if topic not in fed:
+                continue
+            if len(cdr) < _STAMPED_CDR_MIN or cdr[0] != 0:
+                self.duplicates.append(f"{TOPIC_RECORD_FEED}: {topic}: not a stamped CDR message")
+                continue
+            self.fed_seen.add(topic)
+            self.record_cdr(topic, types[topic], cdr)
 
     def record_cdr(self, topic: str, msg_type: str, data: bytes) -> None:
         t = stamp_ns_from_cdr(data)
@@ -245,6 +263,12 @@ class LockstepRecorder(Recorder):
         while self.flushed < completed and self.step_complete(self.flushed + 1):
             self._write_step(self.flushed + 1)
         self.write_s += time.perf_counter() - t0
+        if completed - self.flushed > FEED_SILENCE_STEPS and self.fed - self.fed_seen:
+            raise MissingFeed(
+                f"no record feed carried {', '.join(sorted(self.fed - self.fed_seen))} while "
+                f"{completed + 1} steps completed: their nodes were named with --fed-by but do "
+                "not feed (start them with --record-feed)"
+            )
         return self.flushed
 
     def end(

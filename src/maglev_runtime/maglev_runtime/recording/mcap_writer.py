@@ -388,9 +388,12 @@ class McapRunWriter(RunWriter):
             self._blocks[block_id] = tuple(entries)
 
     def write_block(self, block_id: int, blob: bytes, log_time_ns: int, more=()) -> None:
-        """See :meth:`RunWriter.write_block`."""
+        """See :meth:`RunWriter.write_block`; ``ValueError`` for a block without a layout."""
+        entries = self._blocks.get(block_id)
+        if entries is None:
+            raise ValueError(f"block {block_id} has no layout (add_block first)")
         t = int(log_time_ns)
-        items = [(tp, mt, blob[s : s + n], t, None) for tp, mt, s, n in self._blocks[block_id]]
+        items = [(tp, mt, blob[s : s + n], t, None) for tp, mt, s, n in entries]
         items += more
         self.write_many(items)
 
