@@ -390,10 +390,18 @@ class SimClock:
         return True
 
     def _pace(self) -> bool:
-        """Real time: grant the steps whose start time has come (within the window)."""
+        """Real time: grant the steps whose start time has come (within the window).
+
+        Ahead of wall time every due step is granted as it comes (the pacing); behind it the
+        window binds, and the grant is renewed in strides of half the window as without pacing
+        (one grant per completed step cost a run behind wall time ~25 % of its RTF).
+        """
         cap = min(self.deadlines.due(time.monotonic()), self._target)
-        new_grant = min(self.completed + self.window, cap)
+        by_window = self.completed + self.window
+        new_grant = min(by_window, cap)
         if new_grant <= self._granted:
+            return False
+        if new_grant == by_window < cap and new_grant - self._granted < max(1, self.window // 2):
             return False
         self._granted = new_grant
         self._publish_grant(self._granted)

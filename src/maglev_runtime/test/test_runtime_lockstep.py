@@ -279,3 +279,22 @@ def test_after_round_runs_after_every_round_of_the_executor():
     ex = Executor(bus, [sink.ls], idle_wait_s=0.0, after_round=[lambda: rounds.append(1)])
     ex.spin_once(), ex.spin_once()
     assert rounds == [1, 1]
+
+
+def test_a_realtime_clock_behind_wall_time_renews_its_grant_in_strides():
+    """Behind wall time the window binds: a grant every half window, as without pacing; ahead
+    of it a step is granted only once its start time has come.
+    """
+    clock = SimClock(InprocBus(), H, 1000, ["a"], window=8, realtime=True)
+    sent = []
+    clock._publish_grant = sent.append
+    clock._granted, clock.completed = 7, 0
+    clock.deadlines.due = lambda now: 10**6  # far behind wall time: every step is due
+    for k in range(1, 9):
+        clock.completed = k
+        clock._pace()
+    assert sent == [11, 15]  # not one grant per completed step
+    clock.deadlines.due = lambda now: 18  # steps up to 18 have started
+    clock.completed = 20
+    assert clock._pace() is True and sent[-1] == 18  # ahead of wall time: paced
+    assert clock._pace() is False
