@@ -205,3 +205,20 @@ def test_fed_topics_without_any_feed_fail_the_recording_naming_the_cause(tmp_pat
     assert len(problems) == FEED_SILENCE_STEPS + 1 and problems[0] == "step 0: no message on /b"
     rec.close()
     assert len(read_run(tmp_path / "r.mcap")["/a"]) == FEED_SILENCE_STEPS + 1
+
+
+def test_a_message_stamped_inside_its_step_keeps_its_own_log_time(tmp_path):
+    """Steps go to the writer joined into one block, except a step with a message stamped off
+    the step's time: that step is written message by message, each at its stamp.
+    """
+    rec = _recorder(tmp_path / "r.mcap")
+    for k in range(3):
+        m = _messages(k)
+        if k == 1:
+            m["/b"] = CODECS["/b"].encode(k * H + 5, *_arrays(k)["/b"])
+        for t, data in m.items():
+            rec.record_cdr(t, JS, data)
+        rec.flush(k)
+    rec.close()
+    r = read_run(tmp_path / "r.mcap")
+    assert list(r["/b"].times) == [0, H + 5, 2 * H] and list(r["/a"].times) == [0, H, 2 * H]

@@ -76,6 +76,8 @@ class LockstepRecorder(Recorder):
         #: step -> (block layout id, messages, bytes) of the steps recorded in one piece
         self._blocks: dict[int, tuple[int, int, bytes]] = {}
         self._block_ids: dict[tuple, tuple[int, int]] = {}
+        #: steps with a message stamped off the step's time (kept apart: its own log time)
+        self._off_grid: set[int] = set()
         self._other: dict[int, list[tuple[str, str, bytes]]] = {}
         self.flushed = -1
         self.discarded = 0
@@ -145,6 +147,8 @@ class LockstepRecorder(Recorder):
             self.duplicates.append(f"second message on {topic} for step {k}")
             return
         box[topic] = bytes(data)
+        if t != k * self.h_ns:  # stamped inside the step: written message by message
+            self._off_grid.add(k)
 
     def record_block(self, k: int, layout: tuple[tuple[str, int, int], ...], blob: bytes) -> None:
         """Step k's per-step messages in one piece, each stamped k h: ``layout``
@@ -227,6 +231,11 @@ class LockstepRecorder(Recorder):
             self._write_block(k)
             return
         box = self._buf.pop(k, {})
+        if box and k not in self._off_grid:
+            self._join(k, box)
+            self._write_block(k)
+            return
+        self._off_grid.discard(k)
         t = k * self.h_ns
         items = [
             (topic, self._types[topic], box[topic]) for topic in self.step_topics if topic in box
@@ -236,6 +245,24 @@ class LockstepRecorder(Recorder):
         items.append((TOPIC_CLOCK, msgs.CLOCK, msgs.clock_cdr(t)))
         self.record_many(items)
         self.flushed = k
+
+    def _join(self, k: int, box: dict[str, bytes]) -> None:
+        """Step k's messages, each stamped k h, joined into a block (its layout registered with
+        the writer once per set of topics and sizes): one writer call for the step.
+        """
+        topics = tuple(t for t in self.step_topics if t in box)
+        datas = [box[t] for t in topics]
+        key = (topics, tuple(len(d) for d in datas))
+        known = self._block_ids.get(key)
+        if known is None:
+            entries, start = [], 0
+            for topic, data in zip(topics, datas):
+                entries.append((topic, self._types[topic], start, len(data)))
+                start += len(data)
+            known = (len(self._block_ids), len(entries))
+            self.writer.add_block(known[0], tuple(entries))
+            self._block_ids[key] = known
+        self._blocks[k] = (known[0], known[1], b"".join(datas))
 
     def _write_block(self, k: int) -> None:
         """Step k recorded in one piece: its block, then what :meth:`_write_step` writes after
