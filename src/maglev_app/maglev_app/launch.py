@@ -480,9 +480,8 @@ def run_processes(
     result_file = out / "clock_result.json"
     clock_extra = _clock_args(out, result_file, stall_timeout_s, discovery_timeout_s, overwrite)
     clock_extra += record.args() + (["--realtime"] if realtime else [])
-    clock_extra += [a for n in lay.processes[0][1:] for a in ("--compose", n)]
     feeding = lay.feeding(shape) if record_feed else []
-    clock_extra += [a for i in feeding for n in lay.processes[i] for a in ("--fed-by", n)]
+    clock_extra += _layout_args(lay, feeding)
     if overwrite:
         result_file.unlink(missing_ok=True)
     t0 = time.perf_counter()
@@ -507,13 +506,29 @@ def run_processes(
         res, launcher_error, interrupted_by, clock.returncode if clock else None, log_dir
     )
     result = _processes_result(res, status, err, shape, wall, out, ps)
-    result.layout = dict(
+    result.layout = _layout_record(lay, ps, feeding, warm_up_error)
+    return result
+
+
+def _layout_args(lay: Layout, feeding: list[int]) -> list[str]:
+    """The sim clock's options for ``lay``: the nodes it hosts, the nodes that feed it."""
+    hosted = [a for n in lay.processes[0][1:] for a in ("--compose", n)]
+    return hosted + [a for i in feeding for n in lay.processes[i] for a in ("--fed-by", n)]
+
+
+def _layout_record(
+    lay: Layout, ps: _Processes, feeding: list[int], warm_up_error: str | None
+) -> dict:
+    """What summary.json says of the run's processes: the layout, how they started, which fed
+    the recorder (and why none was forked, or why the warm-up failed, if so).
+    """
+    out = dict(
         lay.record(),
         start_method=ps.started_by,
         record_feeds=[lay.process_name(i) for i in feeding],
     )
     if ps.fork_refused is not None:
-        result.layout["fork_refused"] = ps.fork_refused
+        out["fork_refused"] = ps.fork_refused
     if warm_up_error is not None:  # the children loaded their kernels themselves
-        result.layout["warm_up_error"] = warm_up_error
-    return result
+        out["warm_up_error"] = warm_up_error
+    return out
