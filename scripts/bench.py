@@ -421,6 +421,9 @@ def launch_run(
         "n_processes": (len(res.processes) + 1) if res.processes else 1,
         "start_method": (res.layout or {}).get("start_method") if mode != "single" else None,
         "record_feeds": (res.layout or {}).get("record_feeds") if mode != "single" else None,
+        "recorder_inputs_per_step": _recorder_inputs(sc, layout, record_feed)
+        if mode != "single"
+        else None,
         "counters": _jsonable(res.counters),
         "recorded_messages": recorded,
         "clock_cpu_s": (res.clock or {}).get("cpu_s"),
@@ -1731,7 +1734,16 @@ def _limit_processes(proc: dict, cores: int, cpu_msg: float | None) -> str:
     if proc.get("clock_cpu_s") is not None and all(v is not None for v in cpu_nodes):
         cpu_step = (proc["clock_cpu_s"] + sum(cpu_nodes)) / steps * 1e6
         recorded = (proc.get("recorded_messages") or 0) / steps
-        line += _processes_cpu_text(cnt, steps, recorded, cpu_step, cores * p_us, cores, cpu_msg)
+        line += _processes_cpu_text(
+            cnt,
+            steps,
+            recorded,
+            cpu_step,
+            cores * p_us,
+            cores,
+            cpu_msg,
+            proc.get("recorder_inputs_per_step"),
+        )
     return line
 
 
@@ -1743,6 +1755,7 @@ def _processes_cpu_text(
     avail: float,
     cores: int,
     cpu_msg: float | None,
+    recorder_inputs: float | None = None,
 ) -> str:
     """Where a processes run's CPU goes per step: compute vs messaging events.
 
@@ -1754,12 +1767,15 @@ def _processes_cpu_text(
     cpu_step : CPU of all processes per step [µs]
     avail : CPU that ``cores`` cores offer in a step [µs]
     cpu_msg : the latency test's CPU per message [µs], or None
+    recorder_inputs : messages per step the recorder receives (None: every recorded one)
     """
     deliveries = sum(c.get("messages_in", 0) for c in cnt.values()) / steps
-    # Python-level send/receive events per step: every recorded message is published once
-    # and received by the recorder, the nodes receive their inputs, and the lock-step adds
-    # one step_done per node (sent and received) and a grant every window/2 steps
-    events = 2 * recorded + deliveries + 2 * len(cnt) + 1
+    # Python-level send/receive events per step: every recorded message is published once,
+    # the recorder receives its inputs (a feed message for a process that feeds it), the nodes
+    # theirs, and the lock-step adds one step_done per node (sent and received; fewer for a
+    # container, whose nodes acknowledge together) and a grant every window/2 steps
+    inputs = recorder_inputs if recorder_inputs is not None else recorded
+    events = recorded + inputs + deliveries + 2 * len(cnt) + 1
     compute = (
         sum(c.get("compute_s", 0) - c.get("publish_s", 0) for c in cnt.values()) / steps * 1e6
     )
@@ -1767,21 +1783,39 @@ def _processes_cpu_text(
         f" Measured CPU of all its processes during the run: {cpu_step / 1000:.1f} ms "
         "per step of the "
         f"{avail / 1000:.1f} ms that {cores} cores offer in a step "
-        f"({100 * cpu_step / avail:.0f} % busy): the run is CPU-bound. Of it, the "
+        f"({100 * cpu_step / avail:.0f} % busy). Of it, the "
         "phases without "
         f"their publish calls take {compute / 1000:.1f} ms; the remaining "
         f"{(cpu_step - compute) / 1000:.1f} ms go to messaging — {events:.0f} "
         "Python-level "
         f"send/receive events per step ({recorded:.0f} messages published and recorded, "
-        f"{deliveries:.0f} delivered to nodes, the lock-step's acknowledgements and "
-        "grants), "
+        f"{inputs:.0f} received by the recorder, {deliveries:.0f} delivered to nodes, the "
+        "lock-step's acknowledgements and grants), "
         f"≈ {(cpu_step - compute) / events:.0f} µs of CPU each (the latency test above: "
         f"{cpu_msg or float('nan'):.0f} µs). RTF 1 would need the whole step, messaging "
-        "included, "
-        f"within {cores} ms of CPU: zenoh-python's per-message cost on "
-        "this "
-        "machine alone exceeds that, whatever the physics costs."
+        f"included, within {cores} ms of CPU"
+        + (
+            ": the messaging alone exceeds that, whatever the physics costs."
+            if cpu_step - compute > cores * 1000
+            else "."
+        )
     )
+
+
+def _recorder_inputs(sc, layout: str, record_feed: bool) -> int:
+    """Messages per step the recorder of a processes run receives: each topic of a process that
+    does not feed it, one feed message per process that does.
+    """
+    from maglev_app.layout import parse_layout
+    from maglev_cosim.bringup import validate
+    from maglev_interfaces.topics import run_topics
+
+    shape = validate(sc)
+    lay = parse_layout(layout, shape)
+    feeding = lay.feeding(shape) if record_feed else []
+    fed = {n for i in feeding for n in lay.processes[i]} | set(lay.processes[0])
+    topics = run_topics(shape.n_groups, shape.magnet_model)
+    return sum(t.publisher not in fed for t in topics) + len(feeding)
 
 
 def child_main(kind: str, spec_json: str) -> int:

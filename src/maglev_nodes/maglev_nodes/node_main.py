@@ -224,8 +224,8 @@ def report_exit(nodes: list[Any]) -> int:
 
 def feed_publisher(bus: Bus, node_name: str):
     """The publisher of a process's record feed, on a node of its own
-    (``<node_name>_record_feed``): declared before the process's nodes declare themselves ready,
-    as every publisher of theirs.
+    (``<node_name>_record_feed``, ``node_name`` the process's first node): declared before the
+    process's nodes declare themselves ready, as every publisher of theirs.
     """
     node = bus.create_node(f"{node_name}_record_feed")
     return node.create_publisher(TOPIC_RECORD_FEED, UINT8_MULTI_ARRAY, QOS_LOCKSTEP)
@@ -272,7 +272,9 @@ def run_node(
         print(f"{node_name}: error: {exc}", file=sys.stderr)
         return 1
     try:
-        feed_pub = feed_publisher(bus, node_name) if args.record_feed else None
+        # a container's feed is named after its first node: two containers, two names
+        owner = (getattr(args, "node", None) or [node_name])[0]
+        feed_pub = feed_publisher(bus, owner) if args.record_feed else None
         try:
             built = build(bus, models, args)
         except ValueError as exc:

@@ -10,6 +10,7 @@ import pytest
 
 from maglev_interfaces import msgs
 from maglev_interfaces.codec import CdrBlock, JointStateCodec
+from maglev_interfaces.lockstep import diagnostic_array
 from maglev_interfaces.qos import QOS_LOCKSTEP
 from maglev_interfaces.record_feed import TOPIC_RECORD_FEED, UINT8_MULTI_ARRAY
 from maglev_runtime.bus.inproc import InprocBus
@@ -42,18 +43,24 @@ def _recorder(path, bus=None, writer=McapRunWriter, **kw):
 
 
 def _payloads(path):
+    """{topic: (log times, payloads)} of the topics with messages."""
     r = read_run(path)
-    return {t: (list(r[t].times), r[t].raw) for t in sorted(r.topics)}
+    return {t: (list(r[t].times), r[t].raw) for t in sorted(r.topics) if len(r[t])}
 
 
-def _per_topic_bag(path, steps, **kw):
-    rec = _recorder(path, **kw)
+def _per_topic_bag(path, steps, every=1, every_step=None):
+    """The bag the lock-step recorder must write, written message by message with the writer
+    alone (not through the recorder): each step's recorded topics in order at their stamps,
+    then /clock.
+    """
+    w = McapRunWriter(path)
     for k in range(steps):
-        for t, data in _messages(k).items():
-            rec.record_cdr(t, JS, data)
-        rec.flush(k)
-    assert rec.finish(steps - 1) == []
-    rec.close()
+        t = k * H
+        for topic, data in _messages(k).items():
+            if k % every == 0 or topic in (every_step or set(CODECS)):
+                w.write(topic, JS, data, t)
+        w.write("/clock", msgs.CLOCK, msgs.clock_cdr(t), t)
+    w.close()
     return _payloads(path)
 
 
@@ -201,8 +208,12 @@ def test_fed_topics_without_any_feed_fail_the_recording_naming_the_cause(tmp_pat
     with pytest.raises(MissingFeed, match=r"no record feed carried /b while 101 steps.*--record"):
         rec.flush(FEED_SILENCE_STEPS)
     # the bag is still closed with what it has: every step incomplete, each one a problem
+    assert rec.flush(FEED_SILENCE_STEPS + 1) == -1  # raised once: the run's draining goes on
     problems = rec.finish(FEED_SILENCE_STEPS)
-    assert len(problems) == FEED_SILENCE_STEPS + 1 and problems[0] == "step 0: no message on /b"
+    assert problems == [
+        f"steps 0-{FEED_SILENCE_STEPS} ({FEED_SILENCE_STEPS + 1}): no message on /b: no record "
+        "feed carried them"
+    ]
     rec.close()
     assert len(read_run(tmp_path / "r.mcap")["/a"]) == FEED_SILENCE_STEPS + 1
 
@@ -222,3 +233,34 @@ def test_a_message_stamped_inside_its_step_keeps_its_own_log_time(tmp_path):
     rec.close()
     r = read_run(tmp_path / "r.mcap")
     assert list(r["/b"].times) == [0, H + 5, 2 * H] and list(r["/a"].times) == [0, H, 2 * H]
+
+
+def test_the_recorder_writes_what_the_writer_alone_would_with_diagnostics_and_gaps(tmp_path):
+    """Through record_cdr: a /diagnostics of a step after its data, a step that misses a topic
+    (written by finish, reported), messages counted; the bag equals one written message by
+    message with the writer alone at the same log times.
+    """
+    diag = msgs.serialize(diagnostic_array(H, "n", {"final": False}), msgs.DIAGNOSTIC_ARRAY)
+    rec = LockstepRecorder(
+        InprocBus(), McapRunWriter(tmp_path / "rec.mcap"), TOPICS,
+        [("/diagnostics", msgs.DIAGNOSTIC_ARRAY)], H,
+    )  # fmt: skip
+    ref = McapRunWriter(tmp_path / "ref.mcap")
+    for k in range(3):
+        m = _messages(k)
+        if k == 2:
+            del m["/c"]  # its node failed: written incomplete at the end
+        for topic, data in m.items():
+            rec.record_cdr(topic, JS, data)
+            ref.write(topic, JS, data, k * H)
+        if k == 1:
+            rec.record_cdr("/diagnostics", msgs.DIAGNOSTIC_ARRAY, diag)
+            ref.write("/diagnostics", msgs.DIAGNOSTIC_ARRAY, diag, H)
+        ref.write("/clock", msgs.CLOCK, msgs.clock_cdr(k * H), k * H)
+        rec.flush(k)
+    assert rec.flushed == 1
+    assert rec.finish(2) == ["step 2: no message on /c"]
+    assert rec.count == (3 + 1) + (3 + 1 + 1) + (2 + 1) and rec.last_t_ns == 2 * H
+    rec.close()
+    ref.close()
+    assert _payloads(tmp_path / "rec.mcap") == _payloads(tmp_path / "ref.mcap")

@@ -18,7 +18,8 @@ from maglev_runtime.bus.base import Bus
 from maglev_runtime.recording.mcap_writer import RunWriter, default_qos
 from maglev_runtime.recording.recorder import Recorder, stamp_ns_from_cdr
 
-#: completed steps left unwritten, while a fed topic has never come in a feed, that fail the run
+#: more completed steps than this left unwritten while a fed topic has never come in a feed fail
+#: the run
 FEED_SILENCE_STEPS = 100
 #: bytes of the shortest stamped CDR message: encapsulation header and builtin_interfaces/Time
 _STAMPED_CDR_MIN = 12
@@ -91,6 +92,7 @@ class LockstepRecorder(Recorder):
         self.fed = self._step_set & set(fed)
         #: the fed topics some feed message has carried so far
         self.fed_seen: set[str] = set()
+        self._missing_feed_raised = False
         self._feed = FeedReader()
         # every topic's channel in the order given, fed or not: the same channel ids in every
         # mode and layout (the subscriptions below register them again, idempotently)
@@ -290,7 +292,12 @@ class LockstepRecorder(Recorder):
         while self.flushed < completed and self.step_complete(self.flushed + 1):
             self._write_step(self.flushed + 1)
         self.write_s += time.perf_counter() - t0
-        if completed - self.flushed > FEED_SILENCE_STEPS and self.fed - self.fed_seen:
+        if (
+            not self._missing_feed_raised
+            and completed - self.flushed > FEED_SILENCE_STEPS
+            and self.fed - self.fed_seen
+        ):
+            self._missing_feed_raised = True  # once: the run fails, its draining goes on
             raise MissingFeed(
                 f"no record feed carried {', '.join(sorted(self.fed - self.fed_seen))} while "
                 f"{completed + 1} steps completed: their nodes were named with --fed-by but do "
@@ -323,13 +330,23 @@ class LockstepRecorder(Recorder):
         if self.write_error is not None:
             raise RuntimeError(self.write_error)
         problems = list(self.duplicates)
+        never_fed = self.fed - self.fed_seen
+        unfed_steps: list[int] = []
         while self.flushed < completed:
             k = self.flushed + 1
             due = self.step_topics if k % self.every == 0 else self._every_step
             missing = [t for t in self.step_topics if t in due and t not in self._buf.get(k, {})]
             if missing and k not in self._blocks:
-                problems.append(f"step {k}: no message on {', '.join(missing)}")
+                if never_fed.issuperset(missing):  # one line for them all, below
+                    unfed_steps.append(k)
+                else:
+                    problems.append(f"step {k}: no message on {', '.join(missing)}")
             self._write_step(k)
+        if unfed_steps:
+            problems.append(
+                f"steps {unfed_steps[0]}-{unfed_steps[-1]} ({len(unfed_steps)}): no message on "
+                f"{', '.join(sorted(never_fed))}: no record feed carried them"
+            )
         for k in sorted(self._buf):
             self.discarded += len(self._buf[k])
         self._buf.clear()
