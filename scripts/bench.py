@@ -1558,8 +1558,8 @@ def _limits(r: dict) -> list[str]:
             f"- **Lock-step overhead ≤ 2× the messaging floor: not met** "
             f"({ls['processes_overhead_x_floor']:.1f}×): the floor is two one-way latencies per "
             "step "
-            f"({ls['messaging_floor_us_per_step']:.0f} µs), but the run is CPU-bound (above), "
-            "so the "
+            f"({ls['messaging_floor_us_per_step']:.0f} µs), but every message also costs CPU "
+            "(above: the processes' CPU per step against what two cores offer), so the "
             "overhead is the per-message CPU of every process queued on two cores."
         )
     su = (r.get("startup") or {}).get("cases") or {}
