@@ -30,6 +30,7 @@ from maglev_runtime.bus.inproc import InprocBus
 from maglev_runtime.bus.router import is_listening, parse_tcp_endpoint
 from maglev_runtime.bus.zenoh_backend import run_environment
 from maglev_runtime.executor import Executor
+from maglev_vehicle import comfort
 
 #: executable -> module run with ``python -m`` (the console scripts call the same main())
 NODE_EXECUTABLES = {
@@ -495,6 +496,7 @@ def run_processes(
         _wait_for_router(router, clock)
         if clock.poll() is None:
             _start_nodes(ps, node_commands(scen, router, domain_id, lay, feeding), on_started)
+            _import_for_summary()
         launcher_error, interrupted_by = _supervise(clock, ps, interrupted)
         # the clock has told everyone to stop; give them a moment, then make sure
         ps.wait_all(EXIT_GRACE_S)
@@ -508,6 +510,14 @@ def run_processes(
     result = _processes_result(res, status, err, shape, wall, out, ps)
     result.layout = _layout_record(lay, ps, feeding, warm_up_error)
     return result
+
+
+def _import_for_summary() -> None:
+    """Import what the run's summary needs and no process of the run does (the comfort filter's
+    scipy.signal, ~0.6 s) once they are started: while they discover each other and run, this
+    process only waits for them.
+    """
+    comfort.load()
 
 
 def _layout_args(lay: Layout, feeding: list[int]) -> list[str]:

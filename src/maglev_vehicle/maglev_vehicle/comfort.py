@@ -16,10 +16,22 @@ so the 0.4 Hz high pass stays well conditioned at a 1 kHz sample rate).  The wei
 
 from __future__ import annotations
 
+import importlib
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import signal
+
+
+def _signal():
+    """``scipy.signal``, imported at first use: it takes ~0.6 s (scipy.stats with it), which a
+    process that never filters (a node, a launcher before it starts the run) need not pay.
+    """
+    return importlib.import_module("scipy.signal")
+
+
+def load() -> None:
+    """Import the Wk filter's library now: for a process that filters later and waits now."""
+    _signal()
 
 
 @dataclass(frozen=True)
@@ -100,14 +112,14 @@ def wk_sos(fs_hz: float, p: WkParams = WK) -> np.ndarray:
             wd = 2 * fs_hz * np.tan(np.pi * p.f2 / fs_hz)
             q12 = 1.0 / np.sqrt(2.0)
             b, a = np.array([0.0, 0.0, wd**2]), np.array([1.0, wd / q12, wd**2])
-        bz, az = signal.bilinear(b, a, fs=fs_hz)
+        bz, az = _signal().bilinear(b, a, fs=fs_hz)
         rows.append(np.concatenate([bz, az]) / az[0])
     return np.vstack(rows)
 
 
 def wk_filter(acc_m_s2: np.ndarray, fs_hz: float, p: WkParams = WK) -> np.ndarray:
     """Wk-weighted acceleration, shape of ``acc_m_s2`` ((K,) or (K, n)); filtered along axis 0."""
-    return signal.sosfilt(wk_sos(fs_hz, p), np.asarray(acc_m_s2, dtype=float), axis=0)
+    return _signal().sosfilt(wk_sos(fs_hz, p), np.asarray(acc_m_s2, dtype=float), axis=0)
 
 
 def comfort_label(a_w_m_s2: float) -> str:
