@@ -283,10 +283,10 @@ def run_node(
         nodes = built if isinstance(built, list) else [built]
         if feed_pub is not None:
             attach_feed(nodes, feed_pub)
-        # the clock's stop comes once every node's last step is acknowledged and recorded:
-        # the executor runs until then, so closing the session cannot lose our last messages
         # the hosted nodes of a container acknowledge their steps together
         acks = [share_acks([n.ls for n in nodes]).flush] if len(nodes) > 1 else []
+        # the clock's stop comes once every node's last step is acknowledged and recorded:
+        # the executor runs until then, so closing the session cannot lose our last messages
         Executor(
             bus,
             [n.ls for n in nodes],

@@ -264,3 +264,14 @@ def test_the_recorder_writes_what_the_writer_alone_would_with_diagnostics_and_ga
     rec.close()
     ref.close()
     assert _payloads(tmp_path / "rec.mcap") == _payloads(tmp_path / "ref.mcap")
+
+
+def test_a_feed_whose_topic_never_comes_holds_a_bounded_number_of_steps():
+    from maglev_runtime.recording.feed import MAX_PENDING_STEPS
+
+    _bus, pub = _feed_bus()
+    feed = RecordFeed(pub, ["/a", "/b"])
+    for k in range(3 * MAX_PENDING_STEPS):
+        feed.add(k * H, "/a", b"x")  # /b never published
+    assert len(feed._pending) == MAX_PENDING_STEPS and feed.sent == 0
+    assert min(feed._pending) == 2 * MAX_PENDING_STEPS * H  # the newest kept

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 from maglev_interfaces.record_feed import pack
 
+#: steps a feed holds while they wait for a topic (the lock step keeps far fewer open)
+MAX_PENDING_STEPS = 64
+
 
 class RecordFeed:
     """Collects the messages a process's nodes publish in a step and, once the step has every
@@ -36,6 +39,8 @@ class RecordFeed:
         box = self._pending.setdefault(t_ns, [])
         box.append((topic, data))
         if len(box) < len(self.topics):
+            if len(self._pending) > MAX_PENDING_STEPS:  # a topic that never comes: stay bounded
+                del self._pending[min(self._pending)]
             return
         del self._pending[t_ns]
         if len({topic for topic, _data in box}) < len(box):
