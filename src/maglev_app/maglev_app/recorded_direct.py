@@ -53,7 +53,6 @@ class _StepEncoder:
 
     def __init__(self, models: RunModels, recorder: LockstepRecorder) -> None:
         shape = models.shape
-        self.h_ns = shape.h_ns
         table = T.run_topics(shape.n_groups, shape.magnet_model)
         self.table = [t for t in table if t.name in recorder.step_topics]
         layout = TopicLayout(models)

@@ -10,8 +10,9 @@ that topic instead of those topics, and Zenoh drops a put nobody subscribes to i
 
 The feed message is a ``std_msgs/msg/UInt8MultiArray`` (any ROS 2 tool can decode it): one
 ``layout.dim`` per message, its ``label`` the topic and its ``size`` (= ``stride``) the length
-of its CDR; ``data`` the CDR of every message, back to back.  :func:`pack` and :func:`unpack`
-give the bytes rosbags would (tested) without building a message object.
+of its CDR; ``data`` the CDR of every message, back to back.  :func:`pack` and
+:meth:`FeedReader.unpack` give the bytes rosbags would (tested) without building a message
+object.
 """
 
 from __future__ import annotations
@@ -98,9 +99,7 @@ def _parse(data: bytes) -> tuple[bytes, list[tuple[str, int, int]]]:
             at += size
         _offset, total = struct.unpack_from("<II", data, pos)
         pos += 8
-    except (struct.error, UnicodeDecodeError) as exc:
-        raise ValueError(f"{TOPIC_RECORD_FEED}: malformed message: {exc}") from exc
-    except ValueError as exc:
+    except (struct.error, ValueError) as exc:  # UnicodeDecodeError is a ValueError
         raise ValueError(f"{TOPIC_RECORD_FEED}: malformed message: {exc}") from exc
     if total != at:
         raise ValueError(f"{TOPIC_RECORD_FEED}: data holds {total} bytes, its layout {at}")

@@ -185,13 +185,16 @@ class LockstepRecorder(Recorder):
         if missing:
             raise ValueError(f"block of step {k}: no message on {', '.join(missing)}")
         entries = tuple((t, self._types[t]) + at[t] for t in due)
-        for topic, msg_type, *_ in entries:
-            if topic not in self._subs and not self.writer.has_topic(topic):
-                self.writer.add_topic(topic, msg_type, self.qos_for(topic, msg_type))
-        bid = len(self._block_ids)
-        self.writer.add_block(bid, entries)
-        self._block_ids[(layout, k % self.every == 0)] = (bid, len(entries))
-        return bid, len(entries)
+        return self._register_block((layout, k % self.every == 0), entries)
+
+    def _register_block(self, key: tuple, entries: tuple) -> tuple[int, int]:
+        """Name a block layout ``entries`` ``(topic, msg_type, start, size)`` to the writer
+        (its topics are registered since the constructor) under ``key``; (its id, messages).
+        """
+        known = (len(self._block_ids), len(entries))
+        self.writer.add_block(known[0], entries)
+        self._block_ids[key] = known
+        return known
 
     def records(self, topic: str, k: int) -> bool:
         """True if the per-step ``topic`` is recorded at step ``k`` (its topics, ``every``)."""
@@ -261,9 +264,7 @@ class LockstepRecorder(Recorder):
             for topic, data in zip(topics, datas):
                 entries.append((topic, self._types[topic], start, len(data)))
                 start += len(data)
-            known = (len(self._block_ids), len(entries))
-            self.writer.add_block(known[0], tuple(entries))
-            self._block_ids[key] = known
+            known = self._register_block(key, tuple(entries))
         self._blocks[k] = (known[0], known[1], b"".join(datas))
 
     def _write_block(self, k: int) -> None:

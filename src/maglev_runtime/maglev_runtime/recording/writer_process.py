@@ -148,10 +148,7 @@ class McapWriterProcess(RunWriter):
         :meth:`McapRunWriter.write_many`).
         """
         items = list(items)
-        types = self._types
-        for topic, msg_type, *_ in items:
-            if types.get(topic) != msg_type:
-                self._check_type(topic, msg_type)
+        self._check_types(items)
         self._send("write_many", items)
 
     def add_block(self, block_id: int, entries: tuple[tuple[str, str, int, int], ...]) -> None:
@@ -172,10 +169,7 @@ class McapWriterProcess(RunWriter):
         if block_id not in self._blocks:
             raise ValueError(f"block {block_id} has no layout (add_block first)")
         more = list(more)
-        types = self._types
-        for topic, msg_type, *_ in more:
-            if types.get(topic) != msg_type:
-                self._check_type(topic, msg_type)
+        self._check_types(more)
         self._send("write_block", block_id, blob, int(log_time_ns), more)
 
     def flush(self) -> None:
@@ -215,6 +209,13 @@ class McapWriterProcess(RunWriter):
             pass
 
     # ------------------------------------------------------------------ internals
+    def _check_types(self, items: list) -> None:
+        """:meth:`_check_type` of every item ``(topic, msg_type, ...)`` not known as such."""
+        types = self._types
+        for topic, msg_type, *_ in items:
+            if types.get(topic) != msg_type:
+                self._check_type(topic, msg_type)
+
     def _check_type(self, topic: str, msg_type: str) -> None:
         known = self._types.setdefault(topic, msg_type)
         if known != msg_type:
