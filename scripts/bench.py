@@ -421,9 +421,12 @@ def launch_run(
         "n_processes": (len(res.processes) + 1) if res.processes else 1,
         "start_method": (res.layout or {}).get("start_method") if mode != "single" else None,
         "record_feeds": (res.layout or {}).get("record_feeds") if mode != "single" else None,
-        "recorder_inputs_per_step": _recorder_inputs(sc, layout, record_feed)
-        if mode != "single"
-        else None,
+        **dict(
+            zip(
+                ("recorder_inputs_per_step", "acks_per_step"),
+                _clock_inputs(sc, layout, record_feed) if mode != "single" else (None, None),
+            )
+        ),
         "counters": _jsonable(res.counters),
         "recorded_messages": recorded,
         "clock_cpu_s": (res.clock or {}).get("cpu_s"),
@@ -1119,7 +1122,8 @@ def _md_reference(r: dict) -> list[str]:
         ),
         ("`--mode processes` (Zenoh, one process per node)", "mode_processes", 1, "≥ 1"),
         (
-            "`--mode processes --record-feed off` (the recorder subscribed to every topic)",
+            "`--mode processes --record-feed off` (the recorder subscribed to every topic, "
+            "acknowledgements on their own)",
             "mode_processes_no_feed",
             1,
             "(comparison)",
@@ -1744,6 +1748,7 @@ def _limit_processes(proc: dict, cores: int, cpu_msg: float | None) -> str:
             cores,
             cpu_msg,
             proc.get("recorder_inputs_per_step"),
+            proc.get("acks_per_step"),
         )
     return line
 
@@ -1757,6 +1762,7 @@ def _processes_cpu_text(
     cores: int,
     cpu_msg: float | None,
     recorder_inputs: float | None = None,
+    acks: float | None = None,
 ) -> str:
     """Where a processes run's CPU goes per step: compute vs messaging events.
 
@@ -1769,14 +1775,16 @@ def _processes_cpu_text(
     avail : CPU that ``cores`` cores offer in a step [µs]
     cpu_msg : the latency test's CPU per message [µs], or None
     recorder_inputs : messages per step the recorder receives (None: every recorded one)
+    acks : acknowledgement messages per step outside record feeds (None: one per node)
     """
     deliveries = sum(c.get("messages_in", 0) for c in cnt.values()) / steps
     # Python-level send/receive events per step: every recorded message is published once,
-    # the recorder receives its inputs (a feed message for a process that feeds it), the nodes
-    # theirs, and the lock-step adds one step_done per node (sent and received; fewer for a
-    # container, whose nodes acknowledge together) and a grant every window/2 steps
+    # the recorder receives its inputs (a feed message for a process that feeds it, with its
+    # acknowledgements), the nodes theirs, and the lock-step adds one step_done per node outside
+    # a feed (sent and received; fewer for a container, whose nodes acknowledge together) and a
+    # grant every window/2 steps
     inputs = recorder_inputs if recorder_inputs is not None else recorded
-    events = recorded + inputs + deliveries + 2 * len(cnt) + 1
+    events = recorded + inputs + deliveries + 2 * (len(cnt) if acks is None else acks) + 1
     compute = (
         sum(c.get("compute_s", 0) - c.get("publish_s", 0) for c in cnt.values()) / steps * 1e6
     )
@@ -1803,9 +1811,10 @@ def _processes_cpu_text(
     )
 
 
-def _recorder_inputs(sc, layout: str, record_feed: bool) -> int:
-    """Messages per step the recorder of a processes run receives: each topic of a process that
-    does not feed it, one feed message per process that does.
+def _clock_inputs(sc, layout: str, record_feed: bool) -> tuple[int, int]:
+    """Messages per step the clock's process of a processes run receives: (for the recorder,
+    each topic of a process that does not feed it and one feed message per process that does;
+    acknowledgements outside feeds, one per node of a process that does not feed).
     """
     from maglev_app.layout import parse_layout
     from maglev_cosim.bringup import validate
@@ -1816,7 +1825,8 @@ def _recorder_inputs(sc, layout: str, record_feed: bool) -> int:
     feeding = lay.feeding(shape) if record_feed else []
     fed = {n for i in feeding for n in lay.processes[i]} | set(lay.processes[0])
     topics = run_topics(shape.n_groups, shape.magnet_model)
-    return sum(t.publisher not in fed for t in topics) + len(feeding)
+    unfed = [n for p in lay.processes[1:] for n in p if n not in fed]
+    return sum(t.publisher not in fed for t in topics) + len(feeding), len(unfed)
 
 
 def child_main(kind: str, spec_json: str) -> int:

@@ -456,9 +456,10 @@ def run_processes(
     ``start_method``: "fork" (the processes are forked from this one after it imported their
     executables and ran the scenario's first two steps; "exec" where forking is unsafe here,
     :mod:`maglev_app.fork_start`) or "exec" (each process is ``python -m <executable>``).
-    ``record_feed``: the processes that publish several topics send the recorder each step's
-    messages as one message (:meth:`Layout.feeding`, :mod:`maglev_interfaces.record_feed`);
-    False: the recorder subscribes to every topic.
+    ``record_feed``: the processes that publish a topic nobody beside the clock reads send the
+    recorder each step's messages and their acknowledgements as one message
+    (:meth:`Layout.feeding`, :mod:`maglev_interfaces.record_feed`); False: the recorder
+    subscribes to every topic and every node acknowledges on its own.
     """
     if start_method not in START_METHODS:
         raise ValueError(f"start_method: {start_method!r}; allowed: {list(START_METHODS)}")

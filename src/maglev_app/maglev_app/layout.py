@@ -61,11 +61,12 @@ class Layout:
 
     def feeding(self, shape: RunShape) -> list[int]:
         """The processes that feed the recorder (``--record-feed``): every one but the clock's
-        that publishes two or more topics that no node in the clock's process reads.
+        that publishes a topic that no node in the clock's process reads.
 
-        Such topics cross to the clock's process for the recorder alone; in a feed they cross
-        as one message.  A topic that a node there reads crosses anyway (the recorder reads it
-        from the same Zenoh subscriber), so a process with fewer than two others gains nothing.
+        Such topics cross to the clock's process for the recorder alone, and the process's
+        acknowledgements for the clock; in a feed they cross as one message.  A topic that a
+        node there reads crosses anyway (the recorder reads it from the same Zenoh subscriber),
+        so a process with no other topic gains nothing.
         """
         at_clock = set(self.processes[0][1:])
 
@@ -77,7 +78,7 @@ class Layout:
             i
             for i, nodes in enumerate(self.processes)
             if i > 0
-            and sum(t.publisher in nodes and not read_at_clock(t.subscribers) for t in topics) > 1
+            and any(t.publisher in nodes and not read_at_clock(t.subscribers) for t in topics)
         ]
 
 

@@ -104,7 +104,8 @@ def test_unknown_layout_name_lists_the_choices(shape):
 @pytest.mark.parametrize(
     "spec,feeding",
     [
-        ("per-node", ["guideway_node", "vehicle_node"]),  # a controller publishes one topic
+        # a controller's one topic (its voltage) and its acknowledgement: one message
+        ("per-node", ["guideway_node", "vehicle_node", *CONTROLLERS]),
         ("composed", []),  # the vehicle beside the clock reads every voltage anyway
         ("container", ["container_1"]),
     ],
@@ -114,10 +115,10 @@ def test_the_processes_that_feed_the_recorder(shape, spec, feeding):
     assert [lay.process_name(i) for i in lay.feeding(shape)] == feeding
 
 
-def test_a_process_feeds_only_with_two_topics_that_no_node_beside_the_clock_reads(shape, tmp_path):
+def test_a_process_feeds_only_with_a_topic_that_no_node_beside_the_clock_reads(shape, tmp_path):
     f = tmp_path / "layout.yaml"
     # beside the clock the vehicle reads nodal_state and beam_ring: the guideway's midspan and
-    # nodal loads are left (two: it feeds); the controllers' voltages are all read there
+    # nodal loads are left (it feeds); the controllers' voltages are all read there (they do not)
     controllers = ", ".join(CONTROLLERS)
     f.write_text(f"processes:\n  - [sim_clock, vehicle_node]\n  - [{controllers}]\n")
     lay = parse_layout(str(f), shape)

@@ -3,7 +3,9 @@
 * ``/maglev/step_grant`` (rosgraph_msgs/Clock, reliable, lossless): the sim time of the highest
   step a node may compute;
 * ``/maglev/step_done`` (std_msgs/Header: stamp t_k, frame_id = node name, or the names of a
-  container's nodes comma separated): "I (we) finished step k";
+  container's nodes comma separated): "I (we) finished step k"; a process that feeds the
+  recorder sends it as the last item of its record feed message
+  (:mod:`maglev_interfaces.record_feed`) instead;
 * ``/maglev/run_control`` (std_msgs/String, JSON):
   ``{"cmd": "fail", "from": node, "kind": "physical"|"contract"|"error", "step": k, "reason":
   ...}``

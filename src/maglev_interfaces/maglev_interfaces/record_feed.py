@@ -7,6 +7,8 @@ recorder reads, and the recorder's process one delivery per message, the largest
 distributed run's CPU (``bench/README.md``).  A process that *feeds* the recorder publishes its
 step's messages once more, together, on :data:`TOPIC_RECORD_FEED`; the recorder subscribes to
 that topic instead of those topics, and Zenoh drops a put nobody subscribes to in the publisher.
+The process's nodes' acknowledgement of the step (``/maglev/step_done``) rides as the feed's last
+item, so the clock's process gets one message per step from it.
 
 The feed message is a ``std_msgs/msg/UInt8MultiArray`` (any ROS 2 tool can decode it): one
 ``layout.dim`` per message, its ``label`` the topic and its ``size`` (= ``stride``) the length

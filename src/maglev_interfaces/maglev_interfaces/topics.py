@@ -40,6 +40,7 @@ T_NODAL = "/guideway/nodal_state"
 T_RING = "/guideway/beam_ring"
 T_MIDSPAN = "/guideway/midspan_deflection"
 T_NODAL_LOADS = "/guideway/nodal_loads"
+T_SENSORS = "/vehicle/magnet_sensors"
 T_GAP_GMU = "/vehicle/air_gap_gmu"
 T_GAP_FAP = "/vehicle/air_gap_fap"
 T_MOTION_GMU = "/vehicle/magnet_motion_gmu"
@@ -110,29 +111,13 @@ TOPIC_TABLE = [
         None,
     ),
     TopicSpec(
-        T_GAP_GMU,
+        T_SENSORS,
         JS,
         _V,
         ("controller_node_*", *_REC),
-        "names = half magnets: position = air gap at the GMU [m], velocity = gap rate [m/s]",
-        "vehicle.output",
-        MEASUREMENTS,
-    ),
-    TopicSpec(
-        T_MOTION_GMU,
-        JS,
-        _V,
-        ("controller_node_*", *_REC),
-        "position = magnet z at the GMU [m] (down +), velocity = ż [m/s], effort = z̈ [m/s²]",
-        "vehicle.output",
-        MEASUREMENTS,
-    ),
-    TopicSpec(
-        T_CURRENT,
-        JS,
-        _V,
-        ("controller_node_*", *_REC),
-        "position = coil current [A]",
+        "names = half magnets: what a half magnet's control unit measures at its GMU, "
+        "position = air gap [m], velocity = coil current [A], effort = magnet z̈ [m/s²] "
+        "(down +)",
         "vehicle.output",
         MEASUREMENTS,
     ),
@@ -145,6 +130,33 @@ TOPIC_TABLE = [
         "(attractive, ≥ 0)",
         "vehicle.output",
         FORCES,
+    ),
+    TopicSpec(
+        T_GAP_GMU,
+        JS,
+        _V,
+        _REC,
+        "names = half magnets: position = air gap at the GMU [m], velocity = gap rate [m/s]",
+        "vehicle.output",
+        None,
+    ),
+    TopicSpec(
+        T_MOTION_GMU,
+        JS,
+        _V,
+        _REC,
+        "position = magnet z at the GMU [m] (down +), velocity = ż [m/s], effort = z̈ [m/s²]",
+        "vehicle.output",
+        None,
+    ),
+    TopicSpec(
+        T_CURRENT,
+        JS,
+        _V,
+        _REC,
+        "position = coil current [A]",
+        "vehicle.output",
+        None,
     ),
     TopicSpec(
         T_GAP_FAP,
@@ -250,6 +262,7 @@ FIELDS = {
     T_RING: ("position", "velocity"),
     T_MIDSPAN: ("position", "velocity"),
     T_NODAL_LOADS: ("effort",),
+    T_SENSORS: ("position", "velocity", "effort"),
     T_GAP_GMU: ("position", "velocity"),
     T_MOTION_GMU: ("position", "velocity", "effort"),
     T_CURRENT: ("position",),

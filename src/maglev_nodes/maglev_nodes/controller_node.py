@@ -1,8 +1,7 @@
 """controller_node: the offset-free MPC of one half-magnet group on the bus (thin wiring).
 
 One node per group (``--group g``), named ``controller_node_<g>``.  Phase of step k:
-  control (/vehicle/air_gap_gmu, /vehicle/magnet_motion_gmu, /vehicle/magnet_current @ k)
-          -> /control/group<g>/voltage @ k
+  control (/vehicle/magnet_sensors @ k) -> /control/group<g>/voltage @ k
 """
 
 from __future__ import annotations

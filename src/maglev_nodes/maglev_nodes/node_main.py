@@ -120,7 +120,8 @@ def make_parser(node_name: str, extra_args=()) -> argparse.ArgumentParser:
         "--record-feed",
         action="store_true",
         help="also send the recorder this process's messages of each step as one message on "
-        f"{TOPIC_RECORD_FEED} (the sim clock is told with --fed-by; `maglev run` sets both)",
+        f"{TOPIC_RECORD_FEED}, with the step's acknowledgements (the sim clock is told with "
+        "--fed-by; `maglev run` sets both)",
     )
     add_bus_args(p)
     for flag, kw in extra_args:
@@ -232,12 +233,16 @@ def feed_publisher(bus: Bus, node_name: str):
 
 
 def attach_feed(nodes: list[Any], publisher) -> RecordFeed:
-    """One record feed for the hosted ``nodes`` (every topic they publish) sent with
-    ``publisher`` (:func:`feed_publisher`).
+    """One record feed for the hosted ``nodes`` (every topic they publish, and their step
+    acknowledgements) sent with ``publisher`` (:func:`feed_publisher`).
     """
-    feed = RecordFeed(publisher, [t for n in nodes for t in n.publications])
+    feed = RecordFeed(
+        publisher, [t for n in nodes for t in n.publications], [n.ls.name for n in nodes]
+    )
+    acks = feed.acks()
     for n in nodes:
         n.feed_to(feed)
+        n.ls.acknowledge_with(acks)
     return feed
 
 
@@ -283,8 +288,9 @@ def run_node(
         nodes = built if isinstance(built, list) else [built]
         if feed_pub is not None:
             attach_feed(nodes, feed_pub)
-        # the hosted nodes of a container acknowledge their steps together
-        acks = [share_acks([n.ls for n in nodes]).flush] if len(nodes) > 1 else []
+        # the hosted nodes of a container acknowledge their steps together (in the feed if any)
+        together = len(nodes) > 1 and feed_pub is None
+        acks = [share_acks([n.ls for n in nodes]).flush] if together else []
         # the clock's stop comes once every node's last step is acknowledged and recorded:
         # the executor runs until then, so closing the session cannot lose our last messages
         Executor(

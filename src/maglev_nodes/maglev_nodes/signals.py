@@ -86,12 +86,8 @@ def decode_rail(data: dict[str, Any], k: int, layout: TopicLayout) -> GuidewaySt
 
 
 def decode_measurements(data: dict[str, Any], k: int, layout: TopicLayout) -> Measurements:
-    return Measurements(
-        k,
-        np.asarray(data[T.T_GAP_GMU].position),
-        np.asarray(data[T.T_MOTION_GMU].effort),
-        np.asarray(data[T.T_CURRENT].position),
-    )
+    m = data[T.T_SENSORS]
+    return Measurements(k, np.asarray(m.position), np.asarray(m.effort), np.asarray(m.velocity))
 
 
 def decode_forces(data: dict[str, Any], k: int, layout: TopicLayout) -> GuidewayForces:
@@ -159,6 +155,7 @@ ENCODERS: dict[str, Callable] = {
     T.T_RING: _beam_ring,
     T.T_MIDSPAN: _midspan,
     T.T_NODAL_LOADS: _nodal_loads,
+    T.T_SENSORS: _vehicle(lambda vo, mech: (vo.gap_gmu_m, vo.current_a, vo.zdd_gmu_m_s2)),
     T.T_GAP_GMU: _vehicle(lambda vo, mech: (vo.gap_gmu_m, vo.gap_rate_gmu_m_s)),
     T.T_MOTION_GMU: _vehicle(lambda vo, mech: (vo.z_gmu_m, mech.C_gmu @ vo.qd, vo.zdd_gmu_m_s2)),
     T.T_CURRENT: _vehicle(lambda vo, mech: (vo.current_a,)),

@@ -283,7 +283,7 @@ def _parser() -> argparse.ArgumentParser:
         default=[],
         metavar="NODE",
         help="this node's process feeds the recorder (it runs with --record-feed): its topics "
-        "are recorded from its feed messages (repeatable)",
+        "are recorded from its feed messages, which carry its acknowledgements (repeatable)",
     )
     add_bus_args(p)
     return p

@@ -50,7 +50,7 @@ def test_subscriptions_and_publications_follow_the_plan(models):
     voltages = [T.t_voltage(i) for i in range(len(ctl))]
     assert g.subscriptions == [T.T_FORCE]
     assert v.subscriptions == sorted([T.T_NODAL, T.T_RING] + voltages)
-    assert all(c.subscriptions == sorted([T.T_GAP_GMU, T.T_MOTION_GMU, T.T_CURRENT]) for c in ctl)
+    assert all(c.subscriptions == [T.T_SENSORS] for c in ctl)  # one message per step
     assert [c.publications for c in ctl] == [[t] for t in voltages]
     table = T.run_topics(len(ctl))
     for node in (g, v, *ctl):
@@ -80,6 +80,12 @@ def test_nodes_on_the_inproc_bus_compute_what_the_direct_scheduler_computes(mode
         run.joint_state(T.T_GAP_GMU).position, direct.series["gap_gmu_m"]
     )
     np.testing.assert_array_equal(run.joint_state(T.T_FORCE).effort, direct.series["force_n"])
+    # the controllers' one input carries the values of the three observation topics
+    sensors = run.joint_state(T.T_SENSORS)
+    np.testing.assert_array_equal(sensors.position, run.joint_state(T.T_GAP_GMU).position)
+    np.testing.assert_array_equal(sensors.velocity, run.joint_state(T.T_CURRENT).position)
+    np.testing.assert_array_equal(sensors.effort, run.joint_state(T.T_MOTION_GMU).effort)
+    assert np.ptp(sensors.velocity) > 0 and np.ptp(sensors.effort) > 0  # not constant
 
 
 def test_a_rail_of_another_span_is_refused_not_misread(models):

@@ -184,6 +184,8 @@ class SimClock:
         #: the outcome, once the run ended (available from ``draining`` on)
         self.result: ClockResult | None = None
         self.node.create_subscription(TOPIC_DONE, HEADER, self._on_done, QOS_LOCKSTEP, raw=True)
+        if recorder is not None:  # a record feed carries its process's acknowledgements
+            recorder.on_step_done = self._on_done
         self.node.create_subscription(TOPIC_CONTROL, STRING, self._on_control, QOS_LOCKSTEP)
         self._grant = self.node.create_publisher(TOPIC_GRANT, msgs.CLOCK, QOS_LOCKSTEP)
         self._clock = self.node.create_publisher(TOPIC_CLOCK, msgs.CLOCK, QOS_CLOCK)

@@ -18,7 +18,7 @@ from __future__ import annotations
 import time
 import traceback
 from dataclasses import asdict, dataclass, field
-from typing import Any, Callable
+from typing import Any, Callable, Protocol
 
 from maglev_interfaces import msgs
 from maglev_interfaces.lockstep import (
@@ -164,8 +164,9 @@ class LockstepNode:
         self._router_lost_since: float | None = None
         self._final_diag_sent = False
         self._ended_at: float | None = None
-        #: the process's shared acknowledgements (:func:`share_acks`), else None: sent at once
-        self._acks: AckBatch | None = None
+        #: where this node's acknowledgements go (:meth:`acknowledge_with`), else None: sent at
+        #: once on ``/maglev/step_done``
+        self._acks: Acks | None = None
         # data subscriptions first, the control subscription last: the clock's discovery
         # barrier looks for the control subscription, so once it sees it every input is routed
         for topic, codec in subscriptions.items():
@@ -198,6 +199,13 @@ class LockstepNode:
         if not self._ctl_sub_declared:
             self.node.create_subscription(TOPIC_CONTROL, STRING, self._on_control, QOS_LOCKSTEP)
             self._ctl_sub_declared = True
+
+    def acknowledge_with(self, acks: "Acks") -> None:
+        """Hand this node's step acknowledgements to ``acks`` instead of publishing each at once
+        (an :class:`AckBatch` shared by a process's nodes, or a record feed's
+        :class:`~maglev_runtime.recording.feed.FeedAcks`).
+        """
+        self._acks = acks
 
     # ---------------------------------------------------------------- inputs
     def _make_cb(self, topic: str, codec) -> Callable[[bytes], None]:
@@ -430,6 +438,18 @@ class LockstepNode:
         self.node.destroy()
 
 
+class Acks(Protocol):
+    """Where a :class:`LockstepNode` hands its step acknowledgements
+    (:meth:`~LockstepNode.acknowledge_with`).
+    """
+
+    def add(self, t_ns: int, name: str) -> None:
+        """Node ``name`` finished the step stamped ``t_ns``."""
+
+    def flush(self) -> None:
+        """Send what is held back (the node waits for the clock, or is about to fail)."""
+
+
 class AckBatch:
     """The step acknowledgements of the nodes of one process, sent together: :meth:`flush`
     publishes one ``/maglev/step_done`` per step for every node that finished it since the last
@@ -477,5 +497,5 @@ def share_acks(nodes: list[LockstepNode]) -> AckBatch:
     """
     batch = AckBatch(nodes[0]._done_pub)
     for n in nodes:
-        n._acks = batch
+        n.acknowledge_with(batch)
     return batch

@@ -275,3 +275,64 @@ def test_a_feed_whose_topic_never_comes_holds_a_bounded_number_of_steps():
         feed.add(k * H, "/a", b"x")  # /b never published
     assert len(feed._pending) == MAX_PENDING_STEPS and feed.sent == 0
     assert min(feed._pending) == 2 * MAX_PENDING_STEPS * H  # the newest kept
+
+
+def test_a_feed_carries_its_nodes_acknowledgements_and_the_clock_counts_them(tmp_path):
+    """A step's feed message leaves once every topic is there and every node of the feed
+    acknowledged the step; its last item is one /maglev/step_done naming them all, which the
+    clock counts as each node's acknowledgement (no message of its own on /maglev/step_done).
+    """
+    from maglev_interfaces.lockstep import HEADER, TOPIC_DONE
+    from maglev_interfaces.record_feed import FeedReader
+    from maglev_runtime.clock import SimClock
+
+    bus, pub = _feed_bus()
+    sent = []
+    bus.create_node("tap").create_subscription(
+        TOPIC_RECORD_FEED, UINT8_MULTI_ARRAY, sent.append, qos=QOS_LOCKSTEP, raw=True
+    )
+    own_acks = []
+    bus.create_node("tap2").create_subscription(TOPIC_DONE, HEADER, own_acks.append)
+    rec = _recorder(tmp_path / "r.mcap", bus=bus, fed={"/a", "/b", "/c"})
+    clock = SimClock(bus, H, 5, ["gw", "veh", "other"], recorder=rec)
+    feed = RecordFeed(pub, ["/a", "/b", "/c"], ["gw", "veh"])
+    acks = feed.acks()
+    for k in range(2):
+        for topic, data in _messages(k).items():
+            feed.add(k * H, topic, data)
+        acks.add(k * H, "veh")
+        assert feed.sent == k  # the guideway's acknowledgement is still missing
+        acks.add(k * H, "gw")
+        acks.flush()  # nothing held back: sent with the step
+        assert feed.sent == k + 1
+    bus.spin_once(0.0)
+    items = FeedReader().unpack(sent[-1])
+    assert [t for t, _cdr in items] == ["/a", "/b", "/c", TOPIC_DONE]
+    assert msgs.header_from_cdr(items[-1][1]) == (H, "veh,gw")
+    assert clock.last_done == {"gw": 1, "veh": 1, "other": -1} and own_acks == []
+    assert rec.fed_seen == {"/a", "/b", "/c"}
+    rec.close()
+
+
+def test_a_feed_refuses_an_acknowledgement_of_another_node_or_one_given_twice():
+    _bus, pub = _feed_bus()
+    feed = RecordFeed(pub, ["/a"], ["gw"])
+    with pytest.raises(ValueError, match=r"veh is none of its nodes \['gw'\]"):
+        feed.ack(0, "veh")
+    feed.ack(0, "gw")
+    with pytest.raises(RuntimeError, match="gw acknowledged t = 0 ns twice"):
+        feed.ack(0, "gw")
+    assert feed.sent == 0  # /a never came
+
+
+def test_a_feed_without_its_nodes_acknowledgements_holds_a_bounded_number_of_steps():
+    from maglev_runtime.recording.feed import MAX_PENDING_STEPS
+
+    _bus, pub = _feed_bus()
+    feed = RecordFeed(pub, ["/a"], ["gw", "veh"])
+    for k in range(3 * MAX_PENDING_STEPS):
+        feed.add(k * H, "/a", b"x")
+        feed.ack(k * H, "gw")  # veh never acknowledges
+    assert len(feed._pending) == len(feed._acked) == MAX_PENDING_STEPS and feed.sent == 0
+    feed.add(-H, "/a", b"x")  # an old step: dropped at once, not kept
+    assert min(feed._pending) == 2 * MAX_PENDING_STEPS * H

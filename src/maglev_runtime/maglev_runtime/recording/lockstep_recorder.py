@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from typing import Callable
 
 from maglev_interfaces import msgs
 from maglev_interfaces.lockstep import (
@@ -10,6 +11,7 @@ from maglev_interfaces.lockstep import (
     TOPIC_CLOCK,
     TOPIC_CONTROL,
     TOPIC_DIAGNOSTICS,
+    TOPIC_DONE,
     control_msg,
 )
 from maglev_interfaces.qos import QOS_CLOCK, QOS_LOCKSTEP
@@ -94,6 +96,9 @@ class LockstepRecorder(Recorder):
         self.fed_seen: set[str] = set()
         self._missing_feed_raised = False
         self._feed = FeedReader()
+        #: receives the ``/maglev/step_done`` CDR that a feed message carries (the sim clock's
+        #: acknowledgement handler), else None: ignored
+        self.on_step_done: Callable[[bytes], None] | None = None
         # every topic's channel in the order given, fed or not: the same channel ids in every
         # mode and layout (the subscriptions below register them again, idempotently)
         for topic, msg_type in step_topics + other_topics:
@@ -118,6 +123,9 @@ class LockstepRecorder(Recorder):
             return
         fed, types = self.fed, self._types
         for topic, cdr in items:
+            if topic == TOPIC_DONE and self.on_step_done is not None:
+                self.on_step_done(cdr)
+                continue
             if topic not in fed:
                 continue
             if len(cdr) < _STAMPED_CDR_MIN or cdr[0] != 0:
