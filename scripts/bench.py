@@ -421,12 +421,7 @@ def launch_run(
         "n_processes": (len(res.processes) + 1) if res.processes else 1,
         "start_method": (res.layout or {}).get("start_method") if mode != "single" else None,
         "record_feeds": (res.layout or {}).get("record_feeds") if mode != "single" else None,
-        **dict(
-            zip(
-                ("recorder_inputs_per_step", "acks_per_step"),
-                _clock_inputs(sc, layout, record_feed) if mode != "single" else (None, None),
-            )
-        ),
+        **(_clock_inputs(sc, layout, record_feed) if mode != "single" else {}),
         "counters": _jsonable(res.counters),
         "recorded_messages": recorded,
         "clock_cpu_s": (res.clock or {}).get("cpu_s"),
@@ -1749,6 +1744,7 @@ def _limit_processes(proc: dict, cores: int, cpu_msg: float | None) -> str:
             cpu_msg,
             proc.get("recorder_inputs_per_step"),
             proc.get("acks_per_step"),
+            proc.get("feeds_per_step") or 0,
         )
     return line
 
@@ -1763,6 +1759,7 @@ def _processes_cpu_text(
     cpu_msg: float | None,
     recorder_inputs: float | None = None,
     acks: float | None = None,
+    feeds: float = 0,
 ) -> str:
     """Where a processes run's CPU goes per step: compute vs messaging events.
 
@@ -1776,6 +1773,7 @@ def _processes_cpu_text(
     cpu_msg : the latency test's CPU per message [µs], or None
     recorder_inputs : messages per step the recorder receives (None: every recorded one)
     acks : acknowledgement messages per step outside record feeds (None: one per node)
+    feeds : record feed messages published per step
     """
     deliveries = sum(c.get("messages_in", 0) for c in cnt.values()) / steps
     # Python-level send/receive events per step: every recorded message is published once,
@@ -1784,7 +1782,7 @@ def _processes_cpu_text(
     # a feed (sent and received; fewer for a container, whose nodes acknowledge together) and a
     # grant every window/2 steps
     inputs = recorder_inputs if recorder_inputs is not None else recorded
-    events = recorded + inputs + deliveries + 2 * (len(cnt) if acks is None else acks) + 1
+    events = recorded + feeds + inputs + deliveries + 2 * (len(cnt) if acks is None else acks) + 1
     compute = (
         sum(c.get("compute_s", 0) - c.get("publish_s", 0) for c in cnt.values()) / steps * 1e6
     )
@@ -1798,6 +1796,7 @@ def _processes_cpu_text(
         f"{(cpu_step - compute) / 1000:.1f} ms go to messaging — {events:.0f} "
         "Python-level "
         f"send/receive events per step ({recorded:.0f} messages published and recorded, "
+        f"{feeds:.0f} record feed messages, "
         f"{inputs:.0f} received by the recorder, {deliveries:.0f} delivered to nodes, the "
         "lock-step's acknowledgements and grants), "
         f"≈ {(cpu_step - compute) / events:.0f} µs of CPU each (the latency test above: "
@@ -1811,22 +1810,29 @@ def _processes_cpu_text(
     )
 
 
-def _clock_inputs(sc, layout: str, record_feed: bool) -> tuple[int, int]:
-    """Messages per step the clock's process of a processes run receives: (for the recorder,
-    each topic of a process that does not feed it and one feed message per process that does;
-    acknowledgements outside feeds, one per node of a process that does not feed).
+def _clock_inputs(sc, layout: str, record_feed: bool) -> dict[str, int]:
+    """Messages per step around the clock's process of a processes run (estimated from the
+    layout): ``recorder_inputs_per_step`` (each topic of a process that does not feed the
+    recorder, one feed message per process that does), ``feeds_per_step`` (feed messages
+    published) and ``acks_per_step`` (acknowledgements outside feeds: one per node that does not
+    feed, the clock's own process included; a container without a feed sends fewer).
     """
-    from maglev_app.layout import parse_layout
+    from maglev_app.layout import CLOCK, parse_layout
     from maglev_cosim.bringup import validate
     from maglev_interfaces.topics import run_topics
 
     shape = validate(sc)
     lay = parse_layout(layout, shape)
     feeding = lay.feeding(shape) if record_feed else []
-    fed = {n for i in feeding for n in lay.processes[i]} | set(lay.processes[0])
+    fed = {n for i in feeding for n in lay.processes[i]}
     topics = run_topics(shape.n_groups, shape.magnet_model)
-    unfed = [n for p in lay.processes[1:] for n in p if n not in fed]
-    return sum(t.publisher not in fed for t in topics) + len(feeding), len(unfed)
+    at_clock = set(lay.processes[0][1:])
+    return {
+        "recorder_inputs_per_step": sum(t.publisher not in (fed | at_clock) for t in topics)
+        + len(feeding),
+        "feeds_per_step": len(feeding),
+        "acks_per_step": sum(n not in fed for p in lay.processes for n in p if n != CLOCK),
+    }
 
 
 def child_main(kind: str, spec_json: str) -> int:

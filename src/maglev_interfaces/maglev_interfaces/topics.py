@@ -115,9 +115,9 @@ TOPIC_TABLE = [
         JS,
         _V,
         ("controller_node_*", *_REC),
-        "names = half magnets: what a half magnet's control unit measures at its GMU, "
-        "position = air gap [m], velocity = coil current [A], effort = magnet z̈ [m/s²] "
-        "(down +)",
+        "names = half magnets: the control units' inputs at the GMUs, position = air gap [m], "
+        "velocity = coil current [A], effort = magnet z̈ [m/s²] (down +); true values, a "
+        "controller applies its sensor model (docs/cosim.md)",
         "vehicle.output",
         MEASUREMENTS,
     ),

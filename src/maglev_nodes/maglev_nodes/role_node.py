@@ -120,7 +120,7 @@ class RoleNode:
             data = encode_topic(topic, self._codecs[topic], t_ns, self.role, ins, outs)
             counters.encode_s += time.perf_counter() - t0
             self._pubs[topic].publish_cdr(data)
-            if self.feed is not None:  # its publish (the step's last topic) counts as one
+            if self.feed is not None:  # the hand-off (and a publish of a complete step) counts
                 t0 = time.perf_counter()
                 self.feed.add(t_ns, topic, data)
                 counters.publish_s += time.perf_counter() - t0

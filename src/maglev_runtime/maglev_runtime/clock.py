@@ -32,6 +32,7 @@ from maglev_interfaces.lockstep import (
     step_of,
 )
 from maglev_interfaces.qos import QOS_CLOCK, QOS_LOCKSTEP
+from maglev_interfaces.record_feed import TOPIC_RECORD_FEED, UINT8_MULTI_ARRAY, FeedReader
 from maglev_runtime.bus.base import Bus
 from maglev_runtime.recording.lockstep_recorder import LockstepRecorder, MissingFeed
 
@@ -184,8 +185,15 @@ class SimClock:
         #: the outcome, once the run ended (available from ``draining`` on)
         self.result: ClockResult | None = None
         self.node.create_subscription(TOPIC_DONE, HEADER, self._on_done, QOS_LOCKSTEP, raw=True)
-        if recorder is not None:  # a record feed carries its process's acknowledgements
+        self._feed = FeedReader()
+        # a record feed carries its process's acknowledgements: through the recorder where it
+        # reads the feeds, else (nothing of a feeding process recorded, no recorder) on its own
+        if recorder is not None and recorder.reads_feed:
             recorder.on_step_done = self._on_done
+        else:
+            self.node.create_subscription(
+                TOPIC_RECORD_FEED, UINT8_MULTI_ARRAY, self._on_feed, QOS_LOCKSTEP, raw=True
+            )
         self.node.create_subscription(TOPIC_CONTROL, STRING, self._on_control, QOS_LOCKSTEP)
         self._grant = self.node.create_publisher(TOPIC_GRANT, msgs.CLOCK, QOS_LOCKSTEP)
         self._clock = self.node.create_publisher(TOPIC_CLOCK, msgs.CLOCK, QOS_CLOCK)
@@ -211,6 +219,16 @@ class SimClock:
             return  # not an acknowledgement of ours (a tool's message)
         for name in names.split(","):  # the nodes of one process acknowledge together
             self._acknowledged(name, t_ns)
+
+    def _on_feed(self, data: bytes) -> None:
+        """A record feed message: its acknowledgement item (the recorder takes none of it)."""
+        try:
+            items = self._feed.unpack(data)
+        except ValueError:
+            return  # not a feed of ours (a tool's message), as for /maglev/step_done
+        for topic, cdr in items:
+            if topic == TOPIC_DONE:
+                self._on_done(cdr)
 
     def _acknowledged(self, name: str, t_ns: int) -> None:
         if name not in self.last_done:

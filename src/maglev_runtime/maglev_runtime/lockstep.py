@@ -58,9 +58,9 @@ class Phase:
 @dataclass
 class NodeCounters:
     """Where a node's wall time went [s]: ``compute_s`` inside phases (numerics, encoding,
-    publishing), ``wait_s`` in the bus's delivery (waiting for messages or grants, and running
-    the input callbacks that decode and check them); ``process_cpu_s`` (in :meth:`as_values`) is
-    the process's CPU time since the first grant.
+    publishing) and acknowledging steps, ``wait_s`` in the bus's delivery (waiting for messages
+    or grants, and running the input callbacks that decode and check them); ``process_cpu_s``
+    (in :meth:`as_values`) is the process's CPU time since the first grant.
     """
 
     steps: int = 0
@@ -365,7 +365,8 @@ class LockstepNode:
             ran = True
         if self._acks is not None and self.k > self.granted:
             # waiting for the clock: it needs our steps now (and a paced, real-time clock
-            # times each node's acknowledgement, so none waits for the round's end)
+            # times each node's acknowledgement, so none waits for the round's end; a record
+            # feed's leave with their step's feed message, when the process's last node is done)
             self._acks.flush()
         self._check_router()
         if self.finished and not self._final_diag_sent:
@@ -409,10 +410,23 @@ class LockstepNode:
             self.counters.steps += 1
             if self.diag_every > 0 and self.k % self.diag_every == 0 and self.k < self.n_steps:
                 self.publish_diagnostics()
+            self._acknowledge(k)
+
+    def _acknowledge(self, k: int) -> None:
+        """Step k is done: tell the clock, or hand it to :attr:`_acks` (a record feed's hand-off
+        may publish the step's feed message: counted as publish time).
+        """
+        t0 = time.perf_counter()
+        try:
             if self._acks is not None:
                 self._acks.add(k * self.h_ns, self.name)
             else:
                 self._done_pub.publish_cdr(msgs.header_cdr(k * self.h_ns, self.name))
+        except RuntimeError as exc:  # a record feed that lost a step: say so, do not stall
+            self.fail("error", f"acknowledging step {k}: {exc}")
+        dt = time.perf_counter() - t0
+        self.counters.compute_s += dt
+        self.counters.publish_s += dt
 
     def publish_diagnostics(self, final: bool = False) -> None:
         """Counters (and ``diag_extra``) on /diagnostics, stamped with the last completed step."""

@@ -280,9 +280,9 @@ def test_a_feed_whose_topic_never_comes_holds_a_bounded_number_of_steps():
 def test_a_feed_carries_its_nodes_acknowledgements_and_the_clock_counts_them(tmp_path):
     """A step's feed message leaves once every topic is there and every node of the feed
     acknowledged the step; its last item is one /maglev/step_done naming them all, which the
-    clock counts as each node's acknowledgement (no message of its own on /maglev/step_done).
+    clock counts as each node's acknowledgement.
     """
-    from maglev_interfaces.lockstep import HEADER, TOPIC_DONE
+    from maglev_interfaces.lockstep import TOPIC_DONE
     from maglev_interfaces.record_feed import FeedReader
     from maglev_runtime.clock import SimClock
 
@@ -291,8 +291,6 @@ def test_a_feed_carries_its_nodes_acknowledgements_and_the_clock_counts_them(tmp
     bus.create_node("tap").create_subscription(
         TOPIC_RECORD_FEED, UINT8_MULTI_ARRAY, sent.append, qos=QOS_LOCKSTEP, raw=True
     )
-    own_acks = []
-    bus.create_node("tap2").create_subscription(TOPIC_DONE, HEADER, own_acks.append)
     rec = _recorder(tmp_path / "r.mcap", bus=bus, fed={"/a", "/b", "/c"})
     clock = SimClock(bus, H, 5, ["gw", "veh", "other"], recorder=rec)
     feed = RecordFeed(pub, ["/a", "/b", "/c"], ["gw", "veh"])
@@ -309,30 +307,120 @@ def test_a_feed_carries_its_nodes_acknowledgements_and_the_clock_counts_them(tmp
     items = FeedReader().unpack(sent[-1])
     assert [t for t, _cdr in items] == ["/a", "/b", "/c", TOPIC_DONE]
     assert msgs.header_from_cdr(items[-1][1]) == (H, "veh,gw")
-    assert clock.last_done == {"gw": 1, "veh": 1, "other": -1} and own_acks == []
+    assert clock.last_done == {"gw": 1, "veh": 1, "other": -1}
     assert rec.fed_seen == {"/a", "/b", "/c"}
     rec.close()
 
 
 def test_a_feed_refuses_an_acknowledgement_of_another_node_or_one_given_twice():
     _bus, pub = _feed_bus()
-    feed = RecordFeed(pub, ["/a"], ["gw"])
-    with pytest.raises(ValueError, match=r"veh is none of its nodes \['gw'\]"):
-        feed.ack(0, "veh")
+    feed = RecordFeed(pub, ["/a"], ["gw", "veh"])
+    with pytest.raises(ValueError, match=r"ctl is none of its nodes \['gw', 'veh'\]"):
+        feed.ack(0, "ctl")
     feed.ack(0, "gw")
     with pytest.raises(RuntimeError, match="gw acknowledged t = 0 ns twice"):
         feed.ack(0, "gw")
-    assert feed.sent == 0  # /a never came
+    assert feed.sent == 0  # /a and veh's acknowledgement never came
 
 
-def test_a_feed_without_its_nodes_acknowledgements_holds_a_bounded_number_of_steps():
+def test_a_step_acknowledged_but_never_complete_is_an_error_not_a_silent_stall():
+    """A feed drops a step that never completes (its node found it unsafe: no acknowledgement);
+    one that some node acknowledged would leave the clock waiting for ever, so dropping it is an
+    error naming what the step lacks: when a later step is sent, or when too many are open.
+    """
     from maglev_runtime.recording.feed import MAX_PENDING_STEPS
 
     _bus, pub = _feed_bus()
+    feed = RecordFeed(pub, ["/a", "/b"], ["gw", "veh"])
+    feed.add(0, "/a", b"x")
+    feed.ack(0, "gw")  # /b of step 0 never comes (veh never finishes it)
+    feed.add(H, "/a", b"x")
+    feed.add(H, "/b", b"x")
+    feed.ack(H, "gw")
+    with pytest.raises(RuntimeError, match=r"t = 0 ns was acknowledged by gw but never got /b"):
+        feed.ack(H, "veh")
+    feed = RecordFeed(pub, ["/a", "/b"], ["gw"])
+    feed.add(0, "/a", b"x")
+    with pytest.raises(RuntimeError, match=r"gw finished the step at t = 0 ns without publish"):
+        feed.ack(0, "gw")
+    assert feed._pending == feed._acked == {}
     feed = RecordFeed(pub, ["/a"], ["gw", "veh"])
-    for k in range(3 * MAX_PENDING_STEPS):
-        feed.add(k * H, "/a", b"x")
-        feed.ack(k * H, "gw")  # veh never acknowledges
-    assert len(feed._pending) == len(feed._acked) == MAX_PENDING_STEPS and feed.sent == 0
-    feed.add(-H, "/a", b"x")  # an old step: dropped at once, not kept
-    assert min(feed._pending) == 2 * MAX_PENDING_STEPS * H
+    with pytest.raises(RuntimeError, match=r"acknowledged by gw but never got veh"):
+        for k in range(3 * MAX_PENDING_STEPS):
+            feed.add(k * H, "/a", b"x")
+            feed.ack(k * H, "gw")  # veh never acknowledges
+    assert k == MAX_PENDING_STEPS and feed.sent == 0
+
+
+@pytest.mark.parametrize("recorded", ["all", "none of theirs", "no recorder"])
+def test_nodes_acknowledging_in_their_feed_complete_a_run_whatever_is_recorded(tmp_path, recorded):
+    """Two lock-stepped nodes of one process hand their acknowledgements to its feed
+    (``acknowledge_with``): none goes to /maglev/step_done, and the clock completes the run
+    through the recorder where it reads the feed, else on its own (the record plan keeps none
+    of the feeding process's topics, or nothing is recorded).
+    """
+    from maglev_interfaces.lockstep import HEADER, TOPIC_DONE
+    from maglev_runtime.clock import SimClock
+    from maglev_runtime.executor import Executor
+    from maglev_runtime.lockstep import LockstepNode, Phase
+
+    bus, pub = _feed_bus()
+    own_acks = []
+    bus.create_node("tap").create_subscription(TOPIC_DONE, HEADER, own_acks.append)
+    feed = RecordFeed(pub, ["/a", "/b"], ["gw", "veh"])
+    nodes = []
+    for name, topic in (("gw", "/a"), ("veh", "/b")):
+
+        def run(k, _inputs, topic=topic):
+            feed.add(k * H, topic, _messages(k)[topic])
+
+        ls = LockstepNode(bus, name, H, 5, {}, [Phase("p", (), run)])
+        ls.acknowledge_with(feed.acks())
+        ls.declare_ready()
+        nodes.append(ls)
+    fed = {"all": {"/a", "/b"}, "none of theirs": set()}.get(recorded)
+    rec = None
+    if fed is not None:  # "none of theirs": a record plan of other topics (here: none)
+        topics = TOPICS[:2] if fed else []
+        rec = LockstepRecorder(bus, McapRunWriter(tmp_path / "r.mcap"), topics, [], H, fed=fed)
+    assert rec is None or rec.reads_feed == bool(fed)
+    clock = SimClock(bus, H, 5, ["gw", "veh"], recorder=rec, stall_timeout_s=1.0, drain_s=0.1)
+    Executor(bus, nodes + [clock], idle_wait_s=0.0).spin()
+    assert clock.result.status == "completed" and clock.result.completed_steps == 5
+    assert feed.sent == 5 and own_acks == []
+    if rec is not None:
+        rec.close()
+        r = read_run(tmp_path / "r.mcap")
+        assert {t: len(r[t]) for t in ("/a", "/b") if t in r.topics} == (
+            {"/a": 5, "/b": 5} if fed else {}
+        )
+        assert len(r["/clock"]) == 5
+
+
+def test_a_node_whose_feed_loses_an_acknowledged_step_fails_naming_it():
+    """A node that acknowledges a step its feed cannot complete (here a topic nobody publishes)
+    fails at once with the feed's reason, instead of a stall the clock cannot explain.
+    """
+    from maglev_runtime.clock import SimClock
+    from maglev_runtime.executor import Executor
+    from maglev_runtime.lockstep import LockstepNode, Phase
+    from maglev_runtime.recording.feed import MAX_PENDING_STEPS
+
+    bus, pub = _feed_bus()
+    feed = RecordFeed(pub, ["/a", "/b"], ["gw"])
+
+    def run(k, _inputs):
+        feed.add(k * H, "/a", _messages(k)["/a"])  # /b never
+
+    ls = LockstepNode(bus, "gw", H, 3 * MAX_PENDING_STEPS, {}, [Phase("p", (), run)])
+    ls.acknowledge_with(feed.acks())
+    ls.declare_ready()
+    clock = SimClock(bus, H, 3 * MAX_PENDING_STEPS, ["gw"], stall_timeout_s=2.0, drain_s=0.1)
+    Executor(bus, [ls, clock], idle_wait_s=0.0).spin()
+    res = clock.result
+    assert res.status == "failed" and res.completed_steps == 0
+    assert ls.failure["kind"] == "error" and ls.failure["step"] == 1  # step 0 was computed
+    assert (
+        "acknowledging step 0: record feed: gw finished the step at t = 0 ns without publishing /b"
+        in res.error
+    ), res.error

@@ -163,9 +163,9 @@ def _add_bringup_options(p: argparse.ArgumentParser) -> None:
         "--record-feed",
         choices=("on", "off"),
         default=None,
-        help="processes mode: on (default): a process sends the recorder each step's messages "
-        "and its acknowledgements as one message; off: the recorder subscribes to every topic "
-        "(docs/runtime.md)",
+        help="processes mode: on (default): a process that publishes a topic nobody in the sim "
+        "clock's process reads sends the recorder each step's messages and its acknowledgements "
+        "as one message; off: the recorder subscribes to every topic (docs/runtime.md)",
     )
     p.add_argument(
         "--external",

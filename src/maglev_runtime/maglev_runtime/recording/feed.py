@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Sequence
+
 from maglev_interfaces import msgs
 from maglev_interfaces.lockstep import TOPIC_DONE
 from maglev_interfaces.record_feed import pack
@@ -32,14 +34,16 @@ class RecordFeed:
         their names are listed; none: the feed carries data only
     """
 
-    def __init__(self, publisher, topics: list[str], nodes: list[str] = ()) -> None:
+    def __init__(self, publisher, topics: Sequence[str], nodes: Sequence[str] = ()) -> None:
         if not topics:
             raise ValueError("a record feed needs at least one topic")
         self._pub = publisher
         self.topics = tuple(topics)
         self.nodes = tuple(nodes)
         self._known = frozenset(topics)
-        self._pending: dict[int, list[tuple[str, bytes]]] = {}
+        #: t_ns -> the step's messages so far, in publication order
+        self._pending: dict[int, dict[str, bytes]] = {}
+        #: t_ns -> the nodes that finished the step so far
         self._acked: dict[int, list[str]] = {}
         #: feed messages published
         self.sent = 0
@@ -48,10 +52,10 @@ class RecordFeed:
         """``topic``'s message of the step stamped ``t_ns``, as just published."""
         if topic not in self._known:
             raise ValueError(f"record feed: {topic} is none of its topics {list(self.topics)}")
-        box = self._pending.setdefault(t_ns, [])
-        if any(t == topic for t, _data in box):
+        box = self._pending.setdefault(t_ns, {})
+        if topic in box:
             raise RuntimeError(f"record feed: {topic} published twice at t = {t_ns} ns")
-        box.append((topic, data))
+        box[topic] = data
         self._send_if_complete(t_ns)
 
     def ack(self, t_ns: int, name: str) -> None:
@@ -69,29 +73,47 @@ class RecordFeed:
         return FeedAcks(self)
 
     def _send_if_complete(self, t_ns: int) -> None:
-        box = self._pending.get(t_ns, ())
+        box = self._pending.get(t_ns, {})
         names = self._acked.get(t_ns, ())
+        if self.nodes and len(names) == len(self.nodes) and len(box) < len(self.topics):
+            # every node is done with the step: what has not come never will
+            missing = ", ".join(t for t in self.topics if t not in box)
+            self._drop(t_ns, t_ns)
+            raise RuntimeError(
+                f"record feed: {', '.join(names)} finished the step at t = {t_ns} ns without "
+                f"publishing {missing}"
+            )
         if len(box) < len(self.topics) or len(names) < len(self.nodes):
-            open_steps = self._pending.keys() | self._acked.keys()
-            if len(open_steps) > MAX_PENDING_STEPS:  # a topic that never comes: stay bounded
-                self._drop(min(open_steps))
+            if max(len(self._pending), len(self._acked)) > MAX_PENDING_STEPS:  # stay bounded
+                self._drop(min(self._pending.keys() | self._acked.keys()), t_ns)
             return
         for older in [t for t in self._pending.keys() | self._acked.keys() if t <= t_ns]:
-            self._drop(older)
-        items = list(box)
+            self._drop(older, t_ns)
+        items = list(box.items())
         if names:
             items.append((TOPIC_DONE, msgs.header_cdr(t_ns, ",".join(names))))
         self._pub.publish_cdr(pack(items))
         self.sent += 1
 
-    def _drop(self, t_ns: int) -> None:
-        self._pending.pop(t_ns, None)
-        self._acked.pop(t_ns, None)
+    def _drop(self, t_ns: int, now_ns: int) -> None:
+        """Forget the step stamped ``t_ns`` (at the step stamped ``now_ns``).  A step that never
+        completes has no acknowledgement (its node found it unsafe and stopped); one that has
+        would silently stall the clock, so it is an error naming what the step lacks.
+        """
+        box, names = self._pending.pop(t_ns, {}), self._acked.pop(t_ns, [])
+        if names and t_ns != now_ns:
+            missing = [t for t in self.topics if t not in box] or [
+                n for n in self.nodes if n not in names
+            ]
+            raise RuntimeError(
+                f"record feed: the step at t = {t_ns} ns was acknowledged by {', '.join(names)} "
+                f"but never got {', '.join(missing)} (now at t = {now_ns} ns)"
+            )
 
 
 class FeedAcks:
     """A process's step acknowledgements sent inside its record feed: each step's leave with the
-    feed message of that step, once every node of the feed finished it (nothing to flush).
+    feed message of that step, once every node of the feed finished it.
     """
 
     def __init__(self, feed: RecordFeed) -> None:
@@ -102,4 +124,6 @@ class FeedAcks:
         self._feed.ack(t_ns, name)
 
     def flush(self) -> None:
-        """Nothing is held back: a complete step has been sent already."""
+        """Nothing to send: a step leaves as soon as it is complete, and an incomplete one
+        cannot leave (the clock would count acknowledgements of a step not recorded).
+        """

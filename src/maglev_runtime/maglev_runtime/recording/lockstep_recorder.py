@@ -105,7 +105,10 @@ class LockstepRecorder(Recorder):
             writer.add_topic(topic, msg_type, default_qos(topic, msg_type))
         own = [(t, m) for t, m in step_topics + other_topics if t not in self.fed]
         super().__init__(bus, writer, topics=own)
-        if self.fed:
+        #: whether this recorder reads the record feeds (then their acknowledgements come
+        #: through :attr:`on_step_done`)
+        self.reads_feed = bool(self.fed)
+        if self.reads_feed:
             self._node.create_subscription(
                 TOPIC_RECORD_FEED, UINT8_MULTI_ARRAY, self._on_feed, qos=QOS_LOCKSTEP, raw=True
             )
