@@ -1209,7 +1209,8 @@ def _md_counters(ref: dict) -> list[str]:
             "/diagnostics)",
             "",
             "Per step [µs, wall time unless CPU]: the phases (compute) split into the physics, "
-            "encoding outputs into messages and the publish calls; the bus's delivery (waiting) "
+            "encoding outputs into messages and the publish calls (with a record feed, also the "
+            "feed's publish at the step's acknowledgement); the bus's delivery (waiting) "
             "with the input callbacks (decode and check); the process's CPU (all threads). "
             "Encode includes computing outputs made only for observation (the guideway's nodal "
             "loads, eq. 5); decoding a phase's inputs from the received messages is physics.",

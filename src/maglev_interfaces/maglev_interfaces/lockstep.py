@@ -47,6 +47,12 @@ class ContractViolation(RuntimeError):
     """A message that breaks the topic contract (length, names, finiteness, stamp)."""
 
 
+class AcknowledgementLost(RuntimeError):
+    """A node's step acknowledgement cannot reach the clock (its record feed cannot complete the
+    step it carries): the node fails naming the cause instead of leaving the clock to stall.
+    """
+
+
 class PhysicalFailure(RuntimeError):
     """The simulated system left its safe envelope (gap window, contact, non-finite state).
 

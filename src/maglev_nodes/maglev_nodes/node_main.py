@@ -120,8 +120,9 @@ def make_parser(node_name: str, extra_args=()) -> argparse.ArgumentParser:
         "--record-feed",
         action="store_true",
         help="also send the recorder this process's messages of each step as one message on "
-        f"{TOPIC_RECORD_FEED}, with the step's acknowledgements, which then go nowhere else "
-        "(the sim clock is told with --fed-by; `maglev run` sets both)",
+        f"{TOPIC_RECORD_FEED}, with the step's acknowledgements (the sim clock counts them from "
+        "there; --fed-by tells it to record the process's topics from the feed; `maglev run` "
+        "sets both)",
     )
     add_bus_args(p)
     for flag, kw in extra_args:

@@ -185,12 +185,14 @@ class SimClock:
         #: the outcome, once the run ended (available from ``draining`` on)
         self.result: ClockResult | None = None
         self.node.create_subscription(TOPIC_DONE, HEADER, self._on_done, QOS_LOCKSTEP, raw=True)
-        self._feed = FeedReader()
+        #: the last record feed message the clock could not read itself (a stall names it)
+        self.feed_problem: str | None = None
         # a record feed carries its process's acknowledgements: through the recorder where it
         # reads the feeds, else (nothing of a feeding process recorded, no recorder) on its own
         if recorder is not None and recorder.reads_feed:
             recorder.on_step_done = self._on_done
         else:
+            self._feed = FeedReader()
             self.node.create_subscription(
                 TOPIC_RECORD_FEED, UINT8_MULTI_ARRAY, self._on_feed, QOS_LOCKSTEP, raw=True
             )
@@ -224,8 +226,9 @@ class SimClock:
         """A record feed message: its acknowledgement item (the recorder takes none of it)."""
         try:
             items = self._feed.unpack(data)
-        except ValueError:
-            return  # not a feed of ours (a tool's message), as for /maglev/step_done
+        except ValueError as exc:  # not a feed of ours (a tool's?): noted, as the recorder does
+            self.feed_problem = f"{TOPIC_RECORD_FEED}: {exc}"
+            return
         for topic, cdr in items:
             if topic == TOPIC_DONE:
                 self._on_done(cdr)
@@ -363,10 +366,13 @@ class SimClock:
         if self.completed < self._target and now - self._last_progress > self.stall_timeout_s:
             k = self.completed + 1
             stalled = [m for m, d in self.last_done.items() if d < k]
+            unread = (
+                f" (an unreadable feed message: {self.feed_problem})" if self.feed_problem else ""
+            )
             raise RunFailed(
                 f"node(s) {', '.join(stalled)} stalled at step {k} "
                 f"(t = {k * self.h_ns / 1e9:.4f} s): no acknowledgement for "
-                f"{self.stall_timeout_s:g} s",
+                f"{self.stall_timeout_s:g} s{unread}",
                 stalled[0] if stalled else None,
             )
         if self.completed >= self._target:

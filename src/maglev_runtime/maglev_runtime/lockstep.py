@@ -30,6 +30,7 @@ from maglev_interfaces.lockstep import (
     TOPIC_DIAGNOSTICS,
     TOPIC_DONE,
     TOPIC_GRANT,
+    AcknowledgementLost,
     ContractViolation,
     PhysicalFailure,
     control_msg,
@@ -58,9 +59,11 @@ class Phase:
 @dataclass
 class NodeCounters:
     """Where a node's wall time went [s]: ``compute_s`` inside phases (numerics, encoding,
-    publishing) and acknowledging steps, ``wait_s`` in the bus's delivery (waiting for messages
-    or grants, and running the input callbacks that decode and check them); ``process_cpu_s``
-    (in :meth:`as_values`) is the process's CPU time since the first grant.
+    publishing) and acknowledging steps (a record feed's publish with it; a container's
+    :class:`AckBatch` is sent by the executor, untimed), ``wait_s`` in the bus's delivery
+    (waiting for messages or grants, and running the input callbacks that decode and check
+    them); ``process_cpu_s`` (in :meth:`as_values`) is the process's CPU time since the first
+    grant.
     """
 
     steps: int = 0
@@ -330,17 +333,20 @@ class LockstepNode:
             return True
         return self._ended_at is not None and time.monotonic() - self._ended_at > self.linger_s
 
-    def fail(self, kind: str, reason: str) -> None:
-        """Report a failure of this node to the clock (once) and stop computing."""
+    def fail(self, kind: str, reason: str, step: int | None = None) -> None:
+        """Report a failure of this node at ``step`` (default: the current step) to the clock
+        (once) and stop computing.
+        """
         if self.failure is not None:
             return
         if kind not in FAIL_KINDS:
             raise ValueError(f"failure kind {kind!r}; allowed: {FAIL_KINDS}")
-        self.failure = {"kind": kind, "reason": reason, "step": self.k}
+        step = self.k if step is None else int(step)
+        self.failure = {"kind": kind, "reason": reason, "step": step}
         if self._acks is not None:  # the steps done before the failure, acknowledged first
             self._acks.flush()
         self._ctl_pub.publish(
-            control_msg(cmd="fail", kind=kind, reason=reason, step=self.k, **{"from": self.name})
+            control_msg(cmd="fail", kind=kind, reason=reason, step=step, **{"from": self.name})
         )
         self.publish_diagnostics(final=True)
 
@@ -422,8 +428,8 @@ class LockstepNode:
                 self._acks.add(k * self.h_ns, self.name)
             else:
                 self._done_pub.publish_cdr(msgs.header_cdr(k * self.h_ns, self.name))
-        except RuntimeError as exc:  # a record feed that lost a step: say so, do not stall
-            self.fail("error", f"acknowledging step {k}: {exc}")
+        except AcknowledgementLost as exc:  # say so rather than leave the clock to stall
+            self.fail("error", f"acknowledging step {k}: {exc}", step=k)
         dt = time.perf_counter() - t0
         self.counters.compute_s += dt
         self.counters.publish_s += dt

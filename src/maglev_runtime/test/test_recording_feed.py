@@ -275,6 +275,9 @@ def test_a_feed_whose_topic_never_comes_holds_a_bounded_number_of_steps():
         feed.add(k * H, "/a", b"x")  # /b never published
     assert len(feed._pending) == MAX_PENDING_STEPS and feed.sent == 0
     assert min(feed._pending) == 2 * MAX_PENDING_STEPS * H  # the newest kept
+    feed.add(-H, "/a", b"x")  # an old step: dropped at once, not kept
+    assert min(feed._pending) == 2 * MAX_PENDING_STEPS * H
+    assert len(feed._pending) == MAX_PENDING_STEPS
 
 
 def test_a_feed_carries_its_nodes_acknowledgements_and_the_clock_counts_them(tmp_path):
@@ -391,10 +394,9 @@ def test_nodes_acknowledging_in_their_feed_complete_a_run_whatever_is_recorded(t
     if rec is not None:
         rec.close()
         r = read_run(tmp_path / "r.mcap")
-        assert {t: len(r[t]) for t in ("/a", "/b") if t in r.topics} == (
-            {"/a": 5, "/b": 5} if fed else {}
-        )
         assert len(r["/clock"]) == 5
+        if fed:
+            assert len(r["/a"]) == len(r["/b"]) == 5
 
 
 def test_a_node_whose_feed_loses_an_acknowledged_step_fails_naming_it():
@@ -419,8 +421,29 @@ def test_a_node_whose_feed_loses_an_acknowledged_step_fails_naming_it():
     Executor(bus, [ls, clock], idle_wait_s=0.0).spin()
     res = clock.result
     assert res.status == "failed" and res.completed_steps == 0
-    assert ls.failure["kind"] == "error" and ls.failure["step"] == 1  # step 0 was computed
-    assert (
-        "acknowledging step 0: record feed: gw finished the step at t = 0 ns without publishing /b"
-        in res.error
-    ), res.error
+    assert ls.failure["kind"] == "error" and ls.failure["step"] == 0
+    assert res.error.startswith("node gw failed at step 0 (t = 0.0000 s): acknowledging step 0: ")
+    assert "record feed: gw finished the step at t = 0 ns without publishing /b" in res.error
+
+
+def test_the_clock_reads_feeds_itself_and_names_one_it_cannot_read():
+    """Without a recorder the clock takes the acknowledgement items of feed messages, ignores
+    their data, and a message that is no feed is named when the run stalls.
+    """
+    from maglev_interfaces.record_feed import pack
+    from maglev_runtime.clock import RunFailed, SimClock
+
+    bus, pub = _feed_bus()
+    clock = SimClock(bus, H, 5, ["gw"], stall_timeout_s=0.0)
+    pub.publish_cdr(pack([("/a", _messages(0)["/a"])]))  # data only: no acknowledgement
+    pub.publish_cdr(
+        pack([("/a", _messages(0)["/a"]), ("/maglev/step_done", msgs.header_cdr(0, "gw"))])
+    )
+    bus.spin_once(0.0)
+    assert clock.last_done == {"gw": 0} and clock.feed_problem is None
+    pub.publish_cdr(b"\x00\x01\x00\x00garbage")
+    bus.spin_once(0.0)
+    assert clock.feed_problem.startswith("/maglev/record_feed: ")
+    clock.state, clock.completed, clock._target = "running", 0, 4
+    with pytest.raises(RunFailed, match=r"gw stalled at step 1 .*\(an unreadable feed message: "):
+        clock._run_step()

@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Sequence
 
 from maglev_interfaces import msgs
-from maglev_interfaces.lockstep import TOPIC_DONE
+from maglev_interfaces.lockstep import TOPIC_DONE, AcknowledgementLost
 from maglev_interfaces.record_feed import pack
 
 #: steps a feed holds while they wait for a topic (the lock step keeps far fewer open)
@@ -79,12 +79,14 @@ class RecordFeed:
             # every node is done with the step: what has not come never will
             missing = ", ".join(t for t in self.topics if t not in box)
             self._drop(t_ns, t_ns)
-            raise RuntimeError(
+            raise AcknowledgementLost(
                 f"record feed: {', '.join(names)} finished the step at t = {t_ns} ns without "
                 f"publishing {missing}"
             )
         if len(box) < len(self.topics) or len(names) < len(self.nodes):
-            if max(len(self._pending), len(self._acked)) > MAX_PENDING_STEPS:  # stay bounded
+            # stay bounded; more open steps than the lock step's window cannot happen in a run
+            # (its nodes depend on each other every step): dropping an acknowledged one raises
+            if max(len(self._pending), len(self._acked)) > MAX_PENDING_STEPS:
                 self._drop(min(self._pending.keys() | self._acked.keys()), t_ns)
             return
         for older in [t for t in self._pending.keys() | self._acked.keys() if t <= t_ns]:
@@ -105,7 +107,7 @@ class RecordFeed:
             missing = [t for t in self.topics if t not in box] or [
                 n for n in self.nodes if n not in names
             ]
-            raise RuntimeError(
+            raise AcknowledgementLost(
                 f"record feed: the step at t = {t_ns} ns was acknowledged by {', '.join(names)} "
                 f"but never got {', '.join(missing)} (now at t = {now_ns} ns)"
             )
