@@ -1582,9 +1582,9 @@ def _limits(r: dict) -> list[str]:
                 else ""
             )
             + "). What is left is mostly the `maglev` process's own imports (~0.8 s: numba, "
-            "scipy.linalg, zenoh, the rosbags type stores; the summary's scipy.signal, ~0.6 s, "
-            "comes after the run, or while it runs in processes mode) and each process building "
-            "its models; the forked processes no longer import or load kernels."
+            "scipy.linalg, zenoh, the rosbags type stores; no process imports scipy.signal any "
+            "more), numba loading the cached kernels, and each process building its models; the "
+            "forked processes no longer import or load kernels."
         )
     tl = r.get("scaling_track_length", [])
     if len(tl) == 2 and all("peak_rss_mb" in c for c in tl):

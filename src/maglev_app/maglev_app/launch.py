@@ -514,8 +514,8 @@ def run_processes(
 
 
 def _import_for_summary() -> None:
-    """Import what the run's summary needs and no process of the run does (the comfort filter's
-    scipy.signal, ~0.6 s) once they are started: while they discover each other and run, this
+    """Load what the run's summary needs and no process of the run does (the comfort filter's
+    compiled cascade) once they are started: while they discover each other and run, this
     process only waits for them.
     """
     comfort.load()

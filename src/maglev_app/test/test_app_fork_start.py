@@ -274,20 +274,23 @@ def test_a_stop_signal_raising_during_the_fork_leaves_no_child_behind(tmp_path, 
     assert json.loads(p.stdout.splitlines()[-1]) == [True, True], p.stdout
 
 
-def test_the_launcher_and_the_nodes_start_without_the_summary_s_filter_library():
-    """scipy.signal (~0.6 s to import) is loaded by the summary's comfort filter when it first
-    filters, or by the launcher once the run's processes are started: not before they start.
+def test_no_process_of_a_run_imports_scipy_signal():
+    """scipy.signal took ~0.6 s to import, for the summary's comfort filter alone: the filter is
+    our compiled cascade now, and neither the launcher, the nodes, nor a run and its summary
+    import scipy.signal.
     """
     code = (
         "import sys, maglev_app.cli.main, maglev_app.cli.run, maglev_app.launch\n"
         "from maglev_app.launch import NODE_EXECUTABLES\n"
         "import importlib\n"
         "for m in NODE_EXECUTABLES.values(): importlib.import_module(m)\n"
-        "print('scipy.signal' in sys.modules)\n"
-        "from maglev_vehicle import comfort\n"
-        "comfort.load()\n"
+        "from maglev_cosim.scenario import Scenario\n"
+        "from maglev_cosim.scheduler import run_single\n"
+        "from maglev_cosim.scheduler import make_summary\n"
+        "s = make_summary(run_single(Scenario(speed_kmh=300.0, duration_s=0.05)))\n"
+        "print(s['carbody_wk_rms_acc_m_s2'][0] > 0)\n"
         "print('scipy.signal' in sys.modules)\n"
     )
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr
-    assert p.stdout.split() == ["False", "True"]
+    assert p.stdout.split()[-2:] == ["True", "False"]

@@ -12,26 +12,89 @@ The Wk weighting (ISO 2631-1:1997, Annex A, Table A.2 parameters for Wk) is the 
 Time series are filtered with the bilinear transform of each second-order section (cascaded,
 so the 0.4 Hz high pass stays well conditioned at a 1 kHz sample rate).  The weighted RMS
 ``a_w`` (ISO 2631-1 eq. 1) is compared with the comfort scale of ISO 2631-1 Annex C.
+
+The transform of a biquad is closed form (:func:`bilinear_biquad`) and the cascade is a compiled
+loop (:func:`sos_filter`), scipy.signal's ``bilinear`` and ``sosfilt`` written out for second
+order sections: importing scipy.signal took 0.6-0.8 s of every run's ~2 s start-up (it is the
+only user of it in a run), for two formulas.  The package's tests hold both to scipy.signal.
 """
 
 from __future__ import annotations
 
-import importlib
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 
-def _signal():
-    """``scipy.signal``, imported at first use: it takes ~0.6 s (scipy.stats with it), which a
-    process that never filters (a node, a launcher before it starts the run) need not pay.
+@njit(cache=True)
+def _cascade(sos: np.ndarray, x: np.ndarray, y: np.ndarray) -> None:
+    """Write into y (K, n) the sections of ``sos`` (n_sections, 6) applied in turn along axis 0
+    of x (K, n), from rest; direct form II transposed, in scipy.signal.sosfilt's order.
     """
-    return importlib.import_module("scipy.signal")
+    n_s = sos.shape[0]
+    z = np.zeros((n_s, 2))
+    for j in range(x.shape[1]):
+        z[:] = 0.0
+        for k in range(x.shape[0]):
+            v = x[k, j]
+            for s in range(n_s):
+                out = sos[s, 0] * v + z[s, 0]
+                z[s, 0] = sos[s, 1] * v - sos[s, 4] * out + z[s, 1]
+                z[s, 1] = sos[s, 2] * v - sos[s, 5] * out
+                v = out
+            y[k, j] = v
+
+
+def sos_filter(sos: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Second-order sections applied along axis 0, from rest (``scipy.signal.sosfilt(sos, x,
+    axis=0)``).
+
+    Parameters
+    ----------
+    sos : (n_sections, 6) rows [b0, b1, b2, a0, a1, a2] with a0 = 1
+    x : (K,) or (K, n) signal
+
+    Returns
+    -------
+    ndarray, the shape of ``x``
+    """
+    sos = np.ascontiguousarray(sos, dtype=float)
+    if sos.ndim != 2 or sos.shape[1] != 6 or not np.all(sos[:, 3] == 1.0):
+        raise ValueError(f"sos: shape {sos.shape}; allowed (n_sections, 6) with a0 = 1")
+    x = np.asarray(x, dtype=float)
+    x2 = np.ascontiguousarray(x.reshape(x.shape[0], -1) if x.ndim else x.reshape(1, 1))
+    y = np.empty_like(x2)
+    _cascade(sos, x2, y)
+    return y.reshape(x.shape)
 
 
 def load() -> None:
-    """Import the Wk filter's library now: for a process that filters later and waits now."""
-    _signal()
+    """Load the compiled filter now: for a process that filters later and waits now."""
+    sos_filter(np.array([[1.0, 0.0, 0.0, 1.0, 0.0, 0.0]]), np.zeros(1))
+
+
+def bilinear_biquad(b: np.ndarray, a: np.ndarray, fs_hz: float) -> tuple[np.ndarray, np.ndarray]:
+    """Bilinear transform s = 2 fs (z - 1)/(z + 1) of the analog section b(s)/a(s)
+    (``scipy.signal.bilinear(b, a, fs)`` for second order).
+
+    Parameters
+    ----------
+    b, a : (3,) coefficients of s², s, 1
+    fs_hz : sample rate [Hz]
+
+    Returns
+    -------
+    (bz, az), each (3,): coefficients of 1, z⁻¹, z⁻², scaled so that az[0] = 1
+    """
+    c = 2.0 * fs_hz
+
+    def digital(p: np.ndarray) -> np.ndarray:
+        p2, p1, p0 = p[0] * c * c, p[1] * c, p[2]
+        return np.array([p2 + p1 + p0, 2.0 * (p0 - p2), p2 - p1 + p0])
+
+    bz, az = digital(np.asarray(b, dtype=float)), digital(np.asarray(a, dtype=float))
+    return bz / az[0], az / az[0]
 
 
 @dataclass(frozen=True)
@@ -112,14 +175,13 @@ def wk_sos(fs_hz: float, p: WkParams = WK) -> np.ndarray:
             wd = 2 * fs_hz * np.tan(np.pi * p.f2 / fs_hz)
             q12 = 1.0 / np.sqrt(2.0)
             b, a = np.array([0.0, 0.0, wd**2]), np.array([1.0, wd / q12, wd**2])
-        bz, az = _signal().bilinear(b, a, fs=fs_hz)
-        rows.append(np.concatenate([bz, az]) / az[0])
+        rows.append(np.concatenate(bilinear_biquad(b, a, fs_hz)))
     return np.vstack(rows)
 
 
 def wk_filter(acc_m_s2: np.ndarray, fs_hz: float, p: WkParams = WK) -> np.ndarray:
     """Wk-weighted acceleration, shape of ``acc_m_s2`` ((K,) or (K, n)); filtered along axis 0."""
-    return _signal().sosfilt(wk_sos(fs_hz, p), np.asarray(acc_m_s2, dtype=float), axis=0)
+    return sos_filter(wk_sos(fs_hz, p), acc_m_s2)
 
 
 def comfort_label(a_w_m_s2: float) -> str:

@@ -59,3 +59,34 @@ def test_carbody_comfort_per_section():
     assert c.labels == ["not uncomfortable", "fairly uncomfortable", "not uncomfortable"]
     with pytest.raises(ValueError, match="fs_hz"):
         C.wk_sos(150.0)
+
+
+def test_sos_filter_is_scipy_sosfilt():
+    """The compiled cascade performs sosfilt's operations in its order: the same bits."""
+    signal = pytest.importorskip("scipy.signal")
+    x = np.random.default_rng(3).standard_normal((5000, 3))
+    sos = C.wk_sos(1000.0)
+    assert np.array_equal(C.sos_filter(sos, x), signal.sosfilt(sos, x, axis=0))
+    assert np.array_equal(C.sos_filter(sos, x[:, 1]), signal.sosfilt(sos, x[:, 1]))
+    with pytest.raises(ValueError, match="sos: shape"):
+        C.sos_filter(sos[:, :5], x)
+    with pytest.raises(ValueError, match="a0 = 1"):
+        C.sos_filter(2 * sos, x)
+
+
+@pytest.mark.parametrize("fs_hz", [250.0, 1000.0, 4000.0])
+def test_bilinear_biquad_is_scipy_bilinear(fs_hz):
+    signal = pytest.importorskip("scipy.signal")
+    rng = np.random.default_rng(int(fs_hz))
+    sections = C.wk_analog_sections() + [
+        (rng.uniform(-3, 3, 3) * [1, 50, 2500], rng.uniform(0.5, 3, 3) * [1, 50, 2500])
+        for _ in range(20)
+    ]
+    for b, a in sections:
+        bz, az = C.bilinear_biquad(b, a, fs_hz)
+        bs, as_ = signal.bilinear(b, a, fs=fs_hz)
+        scale = max(np.abs(bs).max(), np.abs(as_).max()) / abs(as_[0])
+        # the closed form and scipy's polynomial expansion round differently: a few ulp
+        assert np.max(np.abs(bz - bs / as_[0])) <= 1e-14 * scale
+        assert np.max(np.abs(az - as_ / as_[0])) <= 1e-14 * scale
+        assert az[0] == 1.0
