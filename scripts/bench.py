@@ -421,6 +421,7 @@ def launch_run(
         "n_processes": (len(res.processes) + 1) if res.processes else 1,
         "start_method": (res.layout or {}).get("start_method") if mode != "single" else None,
         "record_feeds": (res.layout or {}).get("record_feeds") if mode != "single" else None,
+        "relayed_by": (res.layout or {}).get("relayed_by") if mode != "single" else None,
         **(_clock_inputs(sc, layout, record_feed) if mode != "single" else {}),
         "counters": _jsonable(res.counters),
         "recorded_messages": recorded,
@@ -1815,8 +1816,9 @@ def _clock_inputs(sc, layout: str, record_feed: bool) -> dict[str, int]:
     """Messages per step around the clock's process of a processes run (estimated from the
     layout): ``recorder_inputs_per_step`` (each topic of a process that does not feed the
     recorder, one feed message per process that does), ``feeds_per_step`` (feed messages
-    published) and ``acks_per_step`` (acknowledgements outside feeds: one per node that does not
-    feed, the clock's own process included; a container without a feed sends fewer).
+    published: a relayed process sends none, its relay's feed carries its topics) and
+    ``acks_per_step`` (acknowledgements outside feeds: one per node that does not feed and is
+    not relayed, the clock's own process included; a container without a feed sends fewer).
     """
     from maglev_app.layout import CLOCK, parse_layout
     from maglev_cosim.bringup import validate
@@ -1825,13 +1827,14 @@ def _clock_inputs(sc, layout: str, record_feed: bool) -> dict[str, int]:
     shape = validate(sc)
     lay = parse_layout(layout, shape)
     feeding = lay.feeding(shape) if record_feed else []
+    sending = [i for i in feeding if i not in lay.relays(shape, feeding)]
     fed = {n for i in feeding for n in lay.processes[i]}
     topics = run_topics(shape.n_groups, shape.magnet_model)
     at_clock = set(lay.processes[0][1:])
     return {
         "recorder_inputs_per_step": sum(t.publisher not in (fed | at_clock) for t in topics)
-        + len(feeding),
-        "feeds_per_step": len(feeding),
+        + len(sending),
+        "feeds_per_step": len(sending),
         "acks_per_step": sum(n not in fed for p in lay.processes for n in p if n != CLOCK),
     }
 

@@ -54,8 +54,10 @@ def test_bench_quick_writes_results(tmp_path):
         "mode_container_no_feed",
     } <= set(res["reference"])
     ref = res["reference"]
-    every_node = ["guideway_node", "vehicle_node"] + [f"controller_node_{g}" for g in range(3)]
-    assert ref["mode_processes"]["record_feeds"] == every_node, ref
+    assert ref["mode_processes"]["record_feeds"] == ["guideway_node", "vehicle_node"], ref
+    relayed = {f"controller_node_{g}": "vehicle_node" for g in range(3)}
+    assert ref["mode_processes"]["relayed_by"] == relayed, ref
+    assert ref["mode_processes"]["feeds_per_step"] == 2, ref
     assert ref["mode_container_no_feed"]["record_feeds"] == [], ref
     assert res["sweep"]["single"]["statuses"] == ["completed"], res["sweep"]
     assert res["observers"]["pairs"][0]["statuses"] == ["completed"] * 2, res["observers"]

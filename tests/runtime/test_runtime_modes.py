@@ -177,12 +177,14 @@ def test_stable_run_processes_equals_single_equals_direct(stable_runs):
 
 def test_the_recorder_without_feeds_records_the_same_bag(stable_runs, tmp_path):
     """``--record-feed off``: the recorder subscribes to every topic itself (the stable run's
-    processes run had every node's topics and acknowledgements in their feeds).
+    processes run had every node's topics and acknowledgements in the feeds: the guideway's
+    and the vehicle's own, the vehicle's also relaying the controllers').
     """
     from runtime_util import free_port
 
-    fed = _summary(stable_runs["processes"][1])["layout"]["record_feeds"]
-    assert fed == ["guideway_node", "vehicle_node"] + [f"controller_node_{g}" for g in range(3)]
+    lay = _summary(stable_runs["processes"][1])["layout"]
+    assert lay["record_feeds"] == ["guideway_node", "vehicle_node"]
+    assert lay["relayed_by"] == {f"controller_node_{g}": "vehicle_node" for g in range(3)}
     cfg = stable_runs["processes"][1].parent / "scenario_in.yaml"
     router = f"tcp/127.0.0.1:{free_port()}"
     p = run_maglev(cfg, tmp_path, "processes", "--zenoh-router", router, "--record-feed", "off")

@@ -164,12 +164,19 @@ def _single_node_cmd(name: str, scen: Path, router: str, domain_id: int | None) 
 
 
 def node_commands(
-    scen: Path, router: str, domain_id: int | None, layout: Layout, feeding: list[int] = ()
+    scen: Path,
+    router: str,
+    domain_id: int | None,
+    layout: Layout,
+    feeding: list[int] = (),
+    relays: dict[int, str] | None = None,
 ) -> dict[str, list[str]]:
     """The command line of every process of ``layout`` but the clock's: a node's own
     executable, or a ``node_container`` for several nodes; the processes ``feeding`` (their
-    indices) feed the recorder.
+    indices) feed the recorder, but those in ``relays`` ({index: node}, :meth:`Layout.relays`),
+    whose topics that node's process relays in its feed.
     """
+    relays = relays or {}
     cmds = {}
     for i, nodes in enumerate(layout.processes[1:], start=1):
         if len(nodes) == 1:
@@ -177,7 +184,17 @@ def node_commands(
         else:
             hosted = [a for n in nodes for a in ("--node", n)]
             cmd = _node_cmd(NODE_EXECUTABLES["node_container"], scen, router, domain_id, hosted)
-        cmds[layout.process_name(i)] = cmd + (["--record-feed"] if i in feeding else [])
+        if i in relays:
+            cmd += ["--relayed-by", relays[i]]
+        elif i in feeding:
+            cmd += ["--record-feed"] + [
+                a
+                for j, by in sorted(relays.items())
+                if by in nodes
+                for n in layout.processes[j]
+                for a in ("--relay", n)
+            ]
+        cmds[layout.process_name(i)] = cmd
     return cmds
 
 
@@ -483,6 +500,7 @@ def run_processes(
     clock_extra = _clock_args(out, result_file, stall_timeout_s, discovery_timeout_s, overwrite)
     clock_extra += record.args() + (["--realtime"] if realtime else [])
     feeding = lay.feeding(shape) if record_feed else []
+    relays = lay.relays(shape, feeding)
     clock_extra += _layout_args(lay, feeding)
     if overwrite:
         result_file.unlink(missing_ok=True)
@@ -496,7 +514,8 @@ def run_processes(
         # nodes connect to the clock's router: start them once it listens (they would retry anyway)
         _wait_for_router(router, clock)
         if clock.poll() is None:
-            _start_nodes(ps, node_commands(scen, router, domain_id, lay, feeding), on_started)
+            cmds = node_commands(scen, router, domain_id, lay, feeding, relays)
+            _start_nodes(ps, cmds, on_started)
             _import_for_summary()
         launcher_error, interrupted_by = _supervise(clock, ps, interrupted)
         # the clock has told everyone to stop; give them a moment, then make sure
@@ -509,7 +528,7 @@ def run_processes(
         res, launcher_error, interrupted_by, clock.returncode if clock else None, log_dir
     )
     result = _processes_result(res, status, err, shape, wall, out, ps)
-    result.layout = _layout_record(lay, ps, feeding, warm_up_error)
+    result.layout = _layout_record(lay, ps, feeding, relays, warm_up_error)
     return result
 
 
@@ -522,21 +541,29 @@ def _import_for_summary() -> None:
 
 
 def _layout_args(lay: Layout, feeding: list[int]) -> list[str]:
-    """The sim clock's options for ``lay``: the nodes it hosts, the nodes that feed it."""
+    """The sim clock's options for ``lay``: the nodes it hosts, the nodes whose topics come in
+    record feeds (their own, or their relay's).
+    """
     hosted = [a for n in lay.processes[0][1:] for a in ("--compose", n)]
     return hosted + [a for i in feeding for n in lay.processes[i] for a in ("--fed-by", n)]
 
 
 def _layout_record(
-    lay: Layout, ps: _Processes, feeding: list[int], warm_up_error: str | None
+    lay: Layout,
+    ps: _Processes,
+    feeding: list[int],
+    relays: dict[int, str],
+    warm_up_error: str | None,
 ) -> dict:
     """What summary.json says of the run's processes: the layout, how they started, which fed
-    the recorder (and why none was forked, or why the warm-up failed, if so).
+    the recorder and which were relayed by whom (and why none was forked, or why the warm-up
+    failed, if so).
     """
     out = dict(
         lay.record(),
         start_method=ps.started_by,
-        record_feeds=[lay.process_name(i) for i in feeding],
+        record_feeds=[lay.process_name(i) for i in feeding if i not in relays],
+        relayed_by={lay.process_name(i): by for i, by in relays.items()},
     )
     if ps.fork_refused is not None:
         out["fork_refused"] = ps.fork_refused

@@ -29,7 +29,8 @@ from pathlib import Path
 import yaml
 
 from maglev_cosim.bringup import RunShape
-from maglev_interfaces.topics import GUIDEWAY_NODE, VEHICLE_NODE, run_topics
+from maglev_cosim.plan import STEP_PLAN
+from maglev_interfaces.topics import GUIDEWAY_NODE, VEHICLE_NODE, TopicSpec, run_topics
 from maglev_nodes.node_container import check_names
 
 CLOCK = "sim_clock"
@@ -66,7 +67,8 @@ class Layout:
         Such topics cross to the clock's process for the recorder alone, and the process's
         acknowledgements for the clock; in a feed they cross as one message.  A topic that a
         node there reads crosses anyway (the recorder reads it from the same Zenoh subscriber),
-        so a process with no other topic gains nothing.
+        so a process with no other topic gains nothing.  Some of them send no feed of their
+        own: another one's relays their topics (:meth:`relays`).
         """
         at_clock = set(self.processes[0][1:])
 
@@ -80,6 +82,51 @@ class Layout:
             if i > 0
             and any(t.publisher in nodes and not read_at_clock(t.subscribers) for t in topics)
         ]
+
+    def relays(self, shape: RunShape, feeding: list[int]) -> dict[int, str]:
+        """The feeding processes whose topics another feeding process relays:
+        {process index: the relaying node}.
+
+        Process i qualifies when one node M of another feeding process reads every topic the
+        nodes of i publish, and each of them publishes a topic in its role's last phase.  M
+        receives those messages at every step anyway, so its process's record feed carries
+        them to the recorder as received, with their publisher's acknowledgement of the step
+        once all its topics of the step are in (a node publishes last in its step, so they
+        prove it done).  Process i then sends its topics and nothing else: in the per-node
+        layout each controller's process sends its voltages, and the vehicle's feed carries
+        them with the controllers' acknowledgements.  A relaying node's own process is not
+        relayed (one hop).
+        """
+        topics = run_topics(shape.n_groups, shape.magnet_model)
+        host = {n: i for i, p in enumerate(self.processes) for n in p if n != CLOCK}
+        last = {spec.role: spec.key for spec in STEP_PLAN}
+        out: dict[int, str] = {}
+        for i in feeding:
+            nodes = self.processes[i]
+            pub = [t for t in topics if t.publisher in nodes]
+            if not all(_publishes_last(n, pub, last) for n in nodes):
+                continue
+            readers = None
+            for t in pub:
+                got = {
+                    n
+                    for n, j in host.items()
+                    if j != i
+                    and j in feeding
+                    and any(fnmatch.fnmatchcase(n, pat) for pat in t.subscribers)
+                }
+                readers = got if readers is None else readers & got
+            if readers:
+                out[i] = min(readers)
+        return {i: m for i, m in out.items() if host[m] not in out}
+
+
+def _publishes_last(node: str, topics: list[TopicSpec], last: dict[str, str]) -> bool:
+    """Whether ``node`` publishes one of ``topics`` in its role's last phase (``last``: {role:
+    the key of its last phase}), so that its topics of a step prove the step done.
+    """
+    own = [t for t in topics if t.publisher == node]
+    return bool(own) and any(t.phase == last[t.phase.partition(".")[0]] for t in own)
 
 
 def _from_file(path: Path) -> list[list[str]]:

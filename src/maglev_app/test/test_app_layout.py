@@ -104,7 +104,7 @@ def test_unknown_layout_name_lists_the_choices(shape):
 @pytest.mark.parametrize(
     "spec,feeding",
     [
-        # a controller's one topic (its voltage) and its acknowledgement: one message
+        # a controller's one topic (its voltage): the vehicle's process relays it (below)
         ("per-node", ["guideway_node", "vehicle_node", *CONTROLLERS]),
         ("composed", []),  # the vehicle beside the clock reads every voltage anyway
         ("container", ["container_1"]),
@@ -123,3 +123,50 @@ def test_a_process_feeds_only_with_a_topic_that_no_node_beside_the_clock_reads(s
     f.write_text(f"processes:\n  - [sim_clock, vehicle_node]\n  - [{controllers}]\n")
     lay = parse_layout(str(f), shape)
     assert [lay.process_name(i) for i in lay.feeding(shape)] == ["guideway_node"]
+
+
+def _relays(lay, shape):
+    return {lay.process_name(i): by for i, by in lay.relays(shape, lay.feeding(shape)).items()}
+
+
+def test_the_vehicle_relays_the_controllers_of_their_own_processes(shape, tmp_path):
+    """A feeding process whose every topic one node of another feeding process reads, each of
+    its nodes publishing in its last phase, is relayed by that node: per-node, each
+    controller's voltages (the vehicle reads them all); a container of controllers too.
+    """
+    assert _relays(parse_layout("per-node", shape), shape) == dict.fromkeys(
+        CONTROLLERS, "vehicle_node"
+    )
+    for spec in ("composed", "container"):  # no feeding process / one: nothing to relay
+        assert _relays(parse_layout(spec, shape), shape) == {}
+    f = tmp_path / "layout.yaml"
+    f.write_text(
+        "processes:\n  - [sim_clock]\n  - [controller_node_0, controller_node_1]\n"
+        "  - [guideway_node, controller_node_2]\n"
+    )
+    lay = parse_layout(str(f), shape)
+    # the guideway's midspan and nodal loads are read by no node: its process sends its feed
+    assert _relays(lay, shape) == {"container_1": "vehicle_node"}
+    assert [lay.process_name(i) for i in lay.feeding(shape)] == [
+        "container_1",
+        "container_2",
+        "vehicle_node",
+    ]
+
+
+def test_a_relay_needs_a_feeding_reader_and_leaves_external_nodes_alone(shape, tmp_path):
+    # the vehicle beside the clock: the controllers do not feed, so nothing is relayed
+    f = tmp_path / "layout.yaml"
+    f.write_text("processes:\n  - [sim_clock, vehicle_node]\n")
+    assert _relays(parse_layout(str(f), shape), shape) == {}
+    # an external controller is the user's process: it acknowledges on its own
+    lay = parse_layout("per-node", shape, external=("controller_node_1",))
+    assert _relays(lay, shape) == {
+        "controller_node_0": "vehicle_node",
+        "controller_node_2": "vehicle_node",
+    }
+    # the vehicle in a feeding container with the guideway: still the one reader of the voltages
+    f.write_text("processes:\n  - [sim_clock]\n  - [guideway_node, vehicle_node]\n")
+    assert _relays(parse_layout(str(f), shape), shape) == dict.fromkeys(
+        CONTROLLERS, "vehicle_node"
+    )

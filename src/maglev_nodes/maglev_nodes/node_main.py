@@ -21,13 +21,14 @@ from maglev_cosim.bringup import RunModels, build_models
 from maglev_cosim.scenario import Scenario
 from maglev_interfaces.qos import QOS_LOCKSTEP
 from maglev_interfaces.record_feed import TOPIC_RECORD_FEED, UINT8_MULTI_ARRAY
+from maglev_interfaces.topics import run_topics
 from maglev_runtime.bus import create_bus
 from maglev_runtime.bus.base import Bus
 from maglev_runtime.bus.router import load_config_file, parse_tcp_endpoint
 from maglev_runtime.executor import Executor
 from maglev_runtime.heap import process_main
-from maglev_runtime.lockstep import LockstepNode, share_acks
-from maglev_runtime.recording.feed import RecordFeed
+from maglev_runtime.lockstep import LockstepNode, RelayedAcks, share_acks
+from maglev_runtime.recording.feed import RecordFeed, Relay
 
 
 def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
@@ -123,6 +124,24 @@ def make_parser(node_name: str, extra_args=()) -> argparse.ArgumentParser:
         f"{TOPIC_RECORD_FEED}, with the step's acknowledgements (the sim clock counts them from "
         "there; --fed-by tells it to record the process's topics from the feed; `maglev run` "
         "sets both)",
+    )
+    p.add_argument(
+        "--relay",
+        action="append",
+        default=[],
+        metavar="NODE",
+        help="with --record-feed: NODE runs in another process (started with --relayed-by) and "
+        "a node here reads every topic it publishes per step; the feed carries them as received "
+        "and NODE's acknowledgement of each step once they are in (repeatable; `maglev run` "
+        "sets it where a layout allows)",
+    )
+    p.add_argument(
+        "--relayed-by",
+        metavar="NODE",
+        default=None,
+        help="the nodes of this process publish their topics and nothing else: NODE's process "
+        "(started with --record-feed --relay) relays them to the recorder and acknowledges "
+        "their steps; excludes --record-feed",
     )
     add_bus_args(p)
     for flag, kw in extra_args:
@@ -233,17 +252,72 @@ def feed_publisher(bus: Bus, node_name: str):
     return node.create_publisher(TOPIC_RECORD_FEED, UINT8_MULTI_ARRAY, QOS_LOCKSTEP)
 
 
-def attach_feed(nodes: list[Any], publisher) -> RecordFeed:
-    """One record feed for the hosted ``nodes`` (every topic they publish, and their step
-    acknowledgements) sent with ``publisher`` (:func:`feed_publisher`).
+def check_relay_args(args: argparse.Namespace, models: RunModels) -> None:
+    """``--relay`` and ``--relayed-by`` name nodes of the run, and go with (``--relay``) or
+    without (``--relayed-by``) ``--record-feed``; ValueError naming the option.
     """
+    names = list(models.shape.node_names)
+    for flag, given in (("--relay", args.relay), ("--relayed-by", [args.relayed_by or ""])):
+        bad = [n for n in given if n and n not in names]
+        if bad:
+            raise ValueError(f"{flag} {', '.join(bad)}: not a node of this run; allowed {names}")
+    if args.relay and not args.record_feed:
+        raise ValueError(
+            "--relay: the relayed topics travel in this process's record feed: add --record-feed"
+        )
+    if args.relayed_by and args.record_feed:
+        raise ValueError(
+            f"--relayed-by {args.relayed_by}: this process's topics travel in that "
+            "node's record feed: drop --record-feed"
+        )
+
+
+def relayed_topics(nodes: list[Any], relays: list[str], models: RunModels) -> dict[str, list[str]]:
+    """{relayed node: the per-step topics it publishes} for ``--relay``, each topic read by one
+    of the hosted ``nodes``; ValueError naming a topic none of them reads.
+    """
+    shape = models.shape
+    read = {t for n in nodes for t in n.subscriptions}
+    out = {}
+    for name in relays:
+        topics = [
+            t.name for t in run_topics(shape.n_groups, shape.magnet_model) if t.publisher == name
+        ]
+        unread = [t for t in topics if t not in read]
+        if not topics or unread:
+            raise ValueError(
+                f"--relay {name}: no node of this process reads "
+                f"{', '.join(unread) or 'its topics'} (a relayed node's every topic must arrive "
+                "here)"
+            )
+        out[name] = topics
+    return out
+
+
+def attach_feed(
+    nodes: list[Any], publisher, relayed: dict[str, list[str]] | None = None
+) -> RecordFeed:
+    """One record feed for the hosted ``nodes`` (every topic they publish, and their step
+    acknowledgements) sent with ``publisher`` (:func:`feed_publisher`); it also relays the
+    nodes of other processes in ``relayed`` ({node: its per-step topics}, every one read here).
+    """
+    relayed = relayed or {}
     feed = RecordFeed(
-        publisher, [t for n in nodes for t in n.publications], [n.ls.name for n in nodes]
+        publisher,
+        [t for n in nodes for t in n.publications] + [t for ts in relayed.values() for t in ts],
+        [n.ls.name for n in nodes] + list(relayed),
     )
     acks = feed.acks()
     for n in nodes:
         n.feed_to(feed)
         n.ls.acknowledge_with(acks)
+    for name, topics in relayed.items():
+        relay = Relay(feed, name, topics)
+        for t in topics:
+            for n in nodes:
+                if t in n.subscriptions:
+                    n.ls.tap(t, relay.add)
+                    break
     return feed
 
 
@@ -267,6 +341,7 @@ def run_node(
         signal.signal(sig, lambda s, _f: signals.append(signal.Signals(s).name))
     try:
         models = load_models(node_name, args, ros_args)  # every input checked before connecting
+        check_relay_args(args, models)
         if check is not None:
             check(models, args)
     except ValueError as exc:
@@ -288,9 +363,16 @@ def run_node(
             return 2
         nodes = built if isinstance(built, list) else [built]
         if feed_pub is not None:
-            attach_feed(nodes, feed_pub)
+            try:
+                attach_feed(nodes, feed_pub, relayed_topics(nodes, args.relay, models))
+            except ValueError as exc:
+                print(f"{node_name}: error: {exc}", file=sys.stderr)
+                return 2
+        if args.relayed_by:
+            for n in nodes:
+                n.ls.acknowledge_with(RelayedAcks())
         # the hosted nodes of a container acknowledge their steps together (in the feed if any)
-        together = len(nodes) > 1 and feed_pub is None
+        together = len(nodes) > 1 and feed_pub is None and not args.relayed_by
         acks = [share_acks([n.ls for n in nodes]).flush] if together else []
         # the clock's stop comes once every node's last step is acknowledged and recorded:
         # the executor runs until then, so closing the session cannot lose our last messages

@@ -71,3 +71,53 @@ def test_the_clock_refuses_a_feed_it_cannot_have_before_connecting(tmp_path, arg
         timeout=60,
     )
     assert p.returncode == 2 and error in p.stderr, p.stderr
+
+
+@pytest.mark.parametrize(
+    "exe,args,error",
+    [
+        (
+            "vehicle_node",
+            ["--relay", "controller_node_0"],
+            "--relay: the relayed topics travel in this process's record feed: add --record-feed",
+        ),
+        (
+            "vehicle_node",
+            ["--record-feed", "--relay", "tram_node"],
+            "--relay tram_node: not a node of this run",
+        ),
+        (
+            "controller_node",
+            ["--group", "0", "--record-feed", "--relayed-by", "vehicle_node"],
+            "--relayed-by vehicle_node: this process's topics travel in that node's record feed",
+        ),
+    ],
+)
+def test_a_node_refuses_a_relay_it_cannot_have_before_connecting(tmp_path, exe, args, error):
+    scen = tmp_path / "s.yaml"
+    scen.write_text("scenario: {speed_kmh: 100, duration_s: 0.01}\n")
+    p = subprocess.run(
+        [sys.executable, "-m", f"maglev_nodes.{exe}", "--scenario", str(scen), *args]
+        + ["--zenoh-router", "tcp/127.0.0.1:1", "--connect-timeout-s", "0"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert p.returncode == 2 and error in p.stderr, p.stderr
+
+
+def test_a_relay_needs_a_hosted_node_reading_every_topic_of_the_relayed_one():
+    from types import SimpleNamespace
+
+    from maglev_cosim.bringup import validate
+    from maglev_cosim.scenario import Scenario
+    from maglev_nodes.node_main import relayed_topics
+
+    models = SimpleNamespace(shape=validate(Scenario(speed_kmh=100.0, duration_s=0.01)))
+    vehicle = SimpleNamespace(subscriptions=["/control/group0/voltage", "/guideway/nodal_state"])
+    assert relayed_topics([vehicle], ["controller_node_0"], models) == {
+        "controller_node_0": ["/control/group0/voltage"]
+    }
+    with pytest.raises(ValueError, match="--relay controller_node_1: no node of this process "
+                       "reads /control/group1/voltage"):  # fmt: skip
+        relayed_topics([vehicle], ["controller_node_1"], models)

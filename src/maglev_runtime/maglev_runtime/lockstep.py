@@ -170,6 +170,8 @@ class LockstepNode:
         #: where this node's acknowledgements go (:meth:`acknowledge_with`), else None: sent at
         #: once on ``/maglev/step_done``
         self._acks: Acks | None = None
+        #: {topic: fn(t_ns, topic, data)} called with every accepted input message (:meth:`tap`)
+        self._taps: dict[str, Callable[[int, str, bytes], None]] = {}
         # data subscriptions first, the control subscription last: the clock's discovery
         # barrier looks for the control subscription, so once it sees it every input is routed
         for topic, codec in subscriptions.items():
@@ -210,6 +212,16 @@ class LockstepNode:
         """
         self._acks = acks
 
+    def tap(self, topic: str, fn: Callable[[int, str, bytes], None]) -> None:
+        """Also hand every accepted message on the input ``topic`` to ``fn(t_ns, topic, data)``
+        (its stamp and CDR bytes as received), e.g. to relay it in the process's record feed
+        (:class:`~maglev_runtime.recording.feed.Relay`).  An exception of ``fn`` fails this
+        node (kind contract).
+        """
+        if topic not in self.inbox:
+            raise ValueError(f"{self.name}: {topic} is none of its inputs {sorted(self.inbox)}")
+        self._taps[topic] = fn
+
     # ---------------------------------------------------------------- inputs
     def _make_cb(self, topic: str, codec) -> Callable[[bytes], None]:
         def cb(data: bytes) -> None:
@@ -244,6 +256,12 @@ class LockstepNode:
         if topic in self.validators:
             self.validators[topic](msg, k)
         box[k] = msg
+        tap = self._taps.get(topic)
+        if tap is not None:
+            try:
+                tap(msg.t_ns, topic, data)
+            except (AcknowledgementLost, RuntimeError, ValueError) as exc:
+                raise ContractViolation(f"relaying {topic} of step {k}: {exc}") from None
 
     def _consumed(self, topic: str) -> bool:
         return any(topic in ph.inputs for ph in self.phases[: self.phase_idx])
@@ -502,6 +520,21 @@ class AckBatch:
         due, self._due = self._due, {}
         for t_ns in sorted(due):
             self._pub.publish_cdr(msgs.header_cdr(t_ns, ",".join(due[t_ns])))
+
+
+class RelayedAcks:
+    """The acknowledgements of a node whose steps another process acknowledges: that process
+    receives every topic the node publishes and relays them in its record feed, with the
+    node's acknowledgement once all of a step's are in (:class:`~maglev_runtime.recording.feed.
+    Relay`).  The node publishes its topics last in a step, so their arrival proves the step
+    done; it sends nothing else.
+    """
+
+    def add(self, t_ns: int, name: str) -> None:
+        """Nothing to send: the step's topics are its acknowledgement."""
+
+    def flush(self) -> None:
+        """Nothing held back."""
 
 
 def share_acks(nodes: list[LockstepNode]) -> AckBatch:

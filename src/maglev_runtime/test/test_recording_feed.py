@@ -447,3 +447,101 @@ def test_the_clock_reads_feeds_itself_and_names_one_it_cannot_read():
     clock.state, clock.completed, clock._target = "running", 0, 4
     with pytest.raises(RunFailed, match=r"gw stalled at step 1 .*\(an unreadable feed message: "):
         clock._run_step()
+
+
+def _relay_run(tmp_path, relay: bool, n_steps: int = 5):
+    """A node "ctl" publishing /c and acknowledging nothing (RelayedAcks), and "veh" reading /c
+    and publishing /b, whose feed relays /c and ctl's acknowledgements if ``relay``.
+    """
+    from maglev_interfaces.lockstep import HEADER, TOPIC_DONE
+    from maglev_runtime.clock import SimClock
+    from maglev_runtime.executor import Executor
+    from maglev_runtime.lockstep import LockstepNode, Phase, RelayedAcks
+    from maglev_runtime.recording.feed import Relay
+
+    bus, pub = _feed_bus()
+    own_acks, sent = [], []
+    tap = bus.create_node("tap")
+    tap.create_subscription(TOPIC_DONE, HEADER, own_acks.append)
+    tap.create_subscription(TOPIC_RECORD_FEED, UINT8_MULTI_ARRAY, sent.append, raw=True)
+    feed = RecordFeed(pub, ["/b", "/c"] if relay else ["/b"], ["veh", "ctl"] if relay else ["veh"])
+    ctl = LockstepNode(bus, "ctl", H, n_steps, {}, [])
+    out = ctl.create_publisher("/c", JS)
+    ctl.phases = [Phase("control", (), lambda k, _i: out.publish_cdr(_messages(k)["/c"]))]
+    ctl.acknowledge_with(RelayedAcks())
+    seen = []
+
+    def advance(k, inputs):
+        seen.append(inputs["/c"].effort.copy())
+        feed.add(k * H, "/b", _messages(k)["/b"])
+
+    veh = LockstepNode(
+        bus, "veh", H, n_steps, {"/c": CODECS["/c"]}, [Phase("a", ("/c",), advance)]
+    )
+    veh.acknowledge_with(feed.acks())
+    if relay:
+        veh.tap("/c", Relay(feed, "ctl", ["/c"]).add)
+    for ls in (ctl, veh):
+        ls.declare_ready()
+    rec = LockstepRecorder(
+        bus, McapRunWriter(tmp_path / "r.mcap"), TOPICS[1:], [], H, fed={"/b", "/c"}
+    )
+    clock = SimClock(bus, H, n_steps, ["veh", "ctl"], recorder=rec, stall_timeout_s=1.0,
+                     drain_s=0.1)  # fmt: skip
+    Executor(bus, [ctl, veh, clock], idle_wait_s=0.0).spin()
+    rec.close()
+    return clock, feed, own_acks, sent, seen
+
+
+def test_a_relayed_node_sends_its_topics_only_and_its_relay_s_feed_carries_them(tmp_path):
+    """A node whose every topic another process's node reads (a controller's voltages, read by
+    the vehicle) neither feeds nor acknowledges: the reader's feed carries its messages as
+    received and its acknowledgement once they are in.  The run completes, the bag holds its
+    messages byte for byte, and nothing goes to /maglev/step_done.
+    """
+    from maglev_interfaces.lockstep import TOPIC_DONE
+    from maglev_interfaces.record_feed import FeedReader
+
+    clock, feed, own_acks, sent, seen = _relay_run(tmp_path, relay=True)
+    assert clock.result.status == "completed" and clock.result.completed_steps == 5
+    assert feed.sent == 5 and own_acks == []
+    items = FeedReader().unpack(sent[-1])
+    assert [t for t, _ in items] == ["/c", "/b", TOPIC_DONE]
+    assert msgs.header_from_cdr(items[-1][1]) == (4 * H, "ctl,veh")
+    r = read_run(tmp_path / "r.mcap")
+    assert r["/c"].raw == [_messages(k)["/c"] for k in range(5)]
+    assert r["/b"].raw == [_messages(k)["/b"] for k in range(5)]
+    assert np.array_equal(seen[3], _arrays(3)["/c"][0])  # the reader still gets its input
+
+
+def test_a_relayed_node_without_its_relay_stalls_the_run_naming_it(tmp_path):
+    """A node started as relayed (``--relayed-by``) whose reader's process does not relay it
+    (no ``--relay``): nothing acknowledges its steps, and the stall names it.
+    """
+    clock, feed, own_acks, _sent, _seen = _relay_run(tmp_path, relay=False, n_steps=3)
+    assert clock.result.status == "failed" and own_acks == []
+    assert clock.result.error.startswith("node(s) ctl stalled at step 0 (t = 0.0000 s)")
+
+
+def test_a_relay_refuses_what_its_feed_does_not_carry_and_a_failing_tap_fails_the_node():
+    from maglev_runtime.lockstep import LockstepNode, Phase
+    from maglev_runtime.recording.feed import Relay
+
+    bus, pub = _feed_bus()
+    feed = RecordFeed(pub, ["/b", "/c"], ["veh", "ctl"])
+    with pytest.raises(ValueError, match=r"relay of ctl: .* \(missing \['/a'\]\)"):
+        Relay(feed, "ctl", ["/a"])
+    with pytest.raises(ValueError, match="relay of gw: the record feed must carry the node"):
+        Relay(feed, "gw", ["/c"])
+    relay = Relay(feed, "ctl", ["/c"])
+    with pytest.raises(ValueError, match=r"/b is none of \['/c'\]"):
+        relay.add(0, "/b", b"x")
+    veh = LockstepNode(bus, "veh", H, 3, {"/c": CODECS["/c"]}, [Phase("a", ("/c",), print)])
+    with pytest.raises(ValueError, match=r"veh: /a is none of its inputs \['/c'\]"):
+        veh.tap("/a", relay.add)
+    veh.tap("/c", relay.add)
+    relay.add(0, "/c", b"early")  # the step's /c is in the feed already: the tap's add fails
+    bus.create_node("ctl").create_publisher("/c", JS, QOS_LOCKSTEP).publish_cdr(_messages(0)["/c"])
+    bus.spin_once(0.0)
+    assert veh.failure["kind"] == "contract"
+    assert veh.failure["reason"].startswith("relaying /c of step 0: record feed: /c published")

@@ -165,7 +165,9 @@ def _add_bringup_options(p: argparse.ArgumentParser) -> None:
         default=None,
         help="processes mode: on (default): a process that publishes a topic nobody in the sim "
         "clock's process reads sends the recorder each step's messages and its acknowledgements "
-        "as one message; off: the recorder subscribes to every topic (docs/runtime.md)",
+        "as one message, and one whose topics another such process reads at every step (per-"
+        "node: a controller's, read by the vehicle) is relayed in that one's; off: the recorder "
+        "subscribes to every topic (docs/runtime.md)",
     )
     p.add_argument(
         "--external",

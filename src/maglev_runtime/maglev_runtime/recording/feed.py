@@ -129,3 +129,42 @@ class FeedAcks:
         """Nothing to send: a step leaves as soon as it is complete, and an incomplete one
         cannot leave (the clock would count acknowledgements of a step not recorded).
         """
+
+
+class Relay:
+    """A node of another process whose per-step topics this process receives: each message goes
+    into ``feed`` as received, and once every one of ``topics`` of a step is in, the node's
+    acknowledgement of that step (it publishes its topics last in a step, so their arrival
+    proves the step done: :class:`~maglev_runtime.lockstep.RelayedAcks`).
+
+    The relayed node's process then sends nothing but its topics: no feed message, no
+    acknowledgement.  Hand :meth:`add` to the receiving nodes (``LockstepNode.tap``).
+
+    Parameters
+    ----------
+    feed : this process's record feed; ``name`` among its nodes, ``topics`` among its topics
+    name : the relayed node
+    topics : every topic it publishes once per step
+    """
+
+    def __init__(self, feed: RecordFeed, name: str, topics: Sequence[str]) -> None:
+        missing = [t for t in topics if t not in feed.topics]
+        if not topics or missing or name not in feed.nodes:
+            raise ValueError(
+                f"relay of {name}: the record feed must carry the node ({list(feed.nodes)}) and "
+                f"its topics {list(topics)} (missing {missing})"
+            )
+        self._feed, self.name, self.topics = feed, name, frozenset(topics)
+        #: t_ns -> topics of the step in so far
+        self._got: dict[int, int] = {}
+
+    def add(self, t_ns: int, topic: str, data: bytes) -> None:
+        """``topic``'s message of the step stamped ``t_ns``, as received."""
+        if topic not in self.topics:
+            raise ValueError(f"relay of {self.name}: {topic} is none of {sorted(self.topics)}")
+        self._feed.add(t_ns, topic, data)
+        got = self._got.pop(t_ns, 0) + 1
+        if got < len(self.topics):
+            self._got[t_ns] = got
+        else:
+            self._feed.ack(t_ns, self.name)
