@@ -32,6 +32,7 @@ from maglev_cosim.bringup import RunShape
 from maglev_cosim.plan import STEP_PLAN
 from maglev_interfaces.topics import GUIDEWAY_NODE, VEHICLE_NODE, TopicSpec, run_topics
 from maglev_nodes.node_container import check_names
+from maglev_nodes.signals import BEFORE_PHASE
 
 CLOCK = "sim_clock"
 LAYOUTS = ("per-node", "composed", "container")
@@ -88,7 +89,8 @@ class Layout:
         {process index: the relaying node}.
 
         Process i qualifies when one node M of another feeding process reads every topic the
-        nodes of i publish, and each of them publishes a topic in its role's last phase.  M
+        nodes of i publish, and each of them publishes a topic once its role's last phase has
+        run (:func:`_publishes_last`).  M
         receives those messages at every step anyway, so its process's record feed carries
         them to the recorder as received, with their publisher's acknowledgement of the step
         once all its topics of the step are in (a node publishes last in its step, so they
@@ -122,11 +124,17 @@ class Layout:
 
 
 def _publishes_last(node: str, topics: list[TopicSpec], last: dict[str, str]) -> bool:
-    """Whether ``node`` publishes one of ``topics`` in its role's last phase (``last``: {role:
-    the key of its last phase}), so that its topics of a step prove the step done.
+    """Whether ``node`` publishes one of ``topics`` after the role method of its role's last
+    phase has run (``last``: {role: the key of its last phase}; not one of ``BEFORE_PHASE``,
+    which go out before it and so prove nothing of it), so that its topics of a step prove the
+    step done.
     """
-    own = [t for t in topics if t.publisher == node]
-    return bool(own) and any(t.phase == last[t.phase.partition(".")[0]] for t in own)
+    return any(
+        t.publisher == node
+        and t.phase == last[t.phase.partition(".")[0]]
+        and t.name not in BEFORE_PHASE
+        for t in topics
+    )
 
 
 def _from_file(path: Path) -> list[list[str]]:

@@ -274,7 +274,7 @@ def test_a_stop_signal_raising_during_the_fork_leaves_no_child_behind(tmp_path, 
     assert json.loads(p.stdout.splitlines()[-1]) == [True, True], p.stdout
 
 
-def test_no_process_of_a_run_imports_scipy_signal():
+def test_the_launcher_the_nodes_and_a_run_with_its_summary_do_not_import_scipy_signal():
     """scipy.signal took ~0.6 s to import, for the summary's comfort filter alone: the filter is
     our compiled cascade now, and neither the launcher, the nodes, nor a run and its summary
     import scipy.signal.

@@ -170,3 +170,58 @@ def test_a_relay_needs_a_feeding_reader_and_leaves_external_nodes_alone(shape, t
     assert _relays(parse_layout(str(f), shape), shape) == dict.fromkeys(
         CONTROLLERS, "vehicle_node"
     )
+
+
+def test_a_process_is_relayed_only_if_its_topics_come_after_its_last_phase(shape, monkeypatch):
+    """A topic table (stubbed) in which the vehicle reads every guideway topic: the guideway's
+    process would qualify but for its last phase (advance), which publishes nothing after its
+    role method (nodal loads go out before it), so its topics of a step do not prove the step
+    done and it is not relayed; with a topic published after advance it is.
+    """
+    import dataclasses
+
+    import maglev_app.layout as L
+    from maglev_interfaces import topics as T
+
+    table = T.run_topics(shape.n_groups, shape.magnet_model)
+
+    def stub(after_advance: bool):
+        out = []
+        for t in table:
+            if t.publisher == T.GUIDEWAY_NODE:
+                t = dataclasses.replace(t, subscribers=(T.VEHICLE_NODE,))
+                if after_advance and t.name == T.T_MIDSPAN:
+                    t = dataclasses.replace(t, phase="guideway.advance")
+            out.append(t)
+        return lambda *_a: out
+
+    lay = parse_layout("per-node", shape)
+    assert [t.phase for t in table if t.name == T.T_NODAL_LOADS] == ["guideway.advance"]
+    monkeypatch.setattr(L, "run_topics", stub(after_advance=False))
+    assert "guideway_node" not in _relays(lay, shape)
+    monkeypatch.setattr(L, "run_topics", stub(after_advance=True))
+    assert _relays(lay, shape)["guideway_node"] == "vehicle_node"
+
+
+def test_the_launcher_starts_the_relayed_processes_and_their_relay_with_their_flags(shape):
+    from pathlib import Path
+
+    from maglev_app.launch import node_commands
+
+    lay = parse_layout("per-node", shape)
+    feeding = lay.feeding(shape)
+    cmds = node_commands(Path("s.yaml"), "tcp/127.0.0.1:1", None, lay, feeding,
+                         lay.relays(shape, feeding))  # fmt: skip
+
+    def tail(name):  # the options after the common ones
+        cmd = cmds[name]
+        return cmd[next(i for i, a in enumerate(cmd) if a in ("--record-feed", "--relayed-by")) :]
+
+    assert tail("guideway_node") == ["--record-feed"]
+    assert tail("vehicle_node") == ["--record-feed"] + [
+        a for n in CONTROLLERS for a in ("--relay", n)
+    ]
+    for n in CONTROLLERS:
+        assert tail(n) == ["--relayed-by", "vehicle_node"]
+    plain = node_commands(Path("s.yaml"), "tcp/127.0.0.1:1", None, lay)  # --record-feed off
+    assert not any(a.startswith(("--record-feed", "--relay")) for c in plain.values() for a in c)

@@ -11,6 +11,7 @@ A node may be started before the sim clock and its router: it retries connecting
 from __future__ import annotations
 
 import argparse
+import fnmatch
 import json
 import signal
 import sys
@@ -278,8 +279,14 @@ def relayed_topics(nodes: list[Any], relays: list[str], models: RunModels) -> di
     """
     shape = models.shape
     read = {t for n in nodes for t in n.subscriptions}
+    hosted = [n.ls.name for n in nodes]
     out = {}
     for name in relays:
+        if name in hosted or name in out:
+            raise ValueError(
+                f"--relay {name}: " + ("hosted in this process (its feed carries it anyway)"
+                                       if name in hosted else "given twice")
+            )  # fmt: skip
         topics = [
             t.name for t in run_topics(shape.n_groups, shape.magnet_model) if t.publisher == name
         ]
@@ -292,6 +299,26 @@ def relayed_topics(nodes: list[Any], relays: list[str], models: RunModels) -> di
             )
         out[name] = topics
     return out
+
+
+def check_relayed_by(nodes: list[Any], relayed_by: str, models: RunModels) -> None:
+    """``--relayed-by NODE``: NODE is not hosted here and reads every topic the hosted
+    ``nodes`` publish (else nothing would ever acknowledge their steps); ValueError naming
+    the first topic it does not read.
+    """
+    shape = models.shape
+    hosted = [n.ls.name for n in nodes]
+    if relayed_by in hosted:
+        raise ValueError(f"--relayed-by {relayed_by}: hosted in this process; allowed a node "
+                         "of another process that reads this one's topics")  # fmt: skip
+    for t in run_topics(shape.n_groups, shape.magnet_model):
+        if t.publisher in hosted and not any(
+            fnmatch.fnmatchcase(relayed_by, pat) for pat in t.subscribers
+        ):
+            raise ValueError(
+                f"--relayed-by {relayed_by}: it does not read {t.name} (published here); "
+                "allowed a node that reads every topic of this process"
+            )
 
 
 def attach_feed(
@@ -319,6 +346,26 @@ def attach_feed(
                     n.ls.tap(t, relay.add)
                     break
     return feed
+
+
+def wire_acknowledgements(
+    nodes: list[Any], args: argparse.Namespace, models: RunModels, feed_pub
+) -> list[Callable[[], None]]:
+    """Where the hosted ``nodes``' step acknowledgements go: into the process's record feed
+    (``feed_pub``, with the nodes it relays, ``--relay``), nowhere (``--relayed-by``: another
+    process's feed relays them), or together per step for a container; returns what the
+    executor calls after every round.  ValueError for a relay that cannot work.
+    """
+    if feed_pub is not None:
+        attach_feed(nodes, feed_pub, relayed_topics(nodes, args.relay, models))
+    if args.relayed_by:
+        check_relayed_by(nodes, args.relayed_by, models)
+        for n in nodes:
+            n.ls.acknowledge_with(RelayedAcks())
+    # the hosted nodes of a container acknowledge their steps together (in the feed if any)
+    if len(nodes) > 1 and feed_pub is None and not args.relayed_by:
+        return [share_acks([n.ls for n in nodes]).flush]
+    return []
 
 
 @process_main
@@ -358,22 +405,11 @@ def run_node(
         feed_pub = feed_publisher(bus, owner) if args.record_feed else None
         try:
             built = build(bus, models, args)
+            nodes = built if isinstance(built, list) else [built]
+            acks = wire_acknowledgements(nodes, args, models, feed_pub)
         except ValueError as exc:
             print(f"{node_name}: error: {exc}", file=sys.stderr)
             return 2
-        nodes = built if isinstance(built, list) else [built]
-        if feed_pub is not None:
-            try:
-                attach_feed(nodes, feed_pub, relayed_topics(nodes, args.relay, models))
-            except ValueError as exc:
-                print(f"{node_name}: error: {exc}", file=sys.stderr)
-                return 2
-        if args.relayed_by:
-            for n in nodes:
-                n.ls.acknowledge_with(RelayedAcks())
-        # the hosted nodes of a container acknowledge their steps together (in the feed if any)
-        together = len(nodes) > 1 and feed_pub is None and not args.relayed_by
-        acks = [share_acks([n.ls for n in nodes]).flush] if together else []
         # the clock's stop comes once every node's last step is acknowledged and recorded:
         # the executor runs until then, so closing the session cannot lose our last messages
         Executor(

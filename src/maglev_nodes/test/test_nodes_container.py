@@ -114,10 +114,33 @@ def test_a_relay_needs_a_hosted_node_reading_every_topic_of_the_relayed_one():
     from maglev_nodes.node_main import relayed_topics
 
     models = SimpleNamespace(shape=validate(Scenario(speed_kmh=100.0, duration_s=0.01)))
-    vehicle = SimpleNamespace(subscriptions=["/control/group0/voltage", "/guideway/nodal_state"])
+    vehicle = SimpleNamespace(
+        subscriptions=["/control/group0/voltage", "/guideway/nodal_state"],
+        ls=SimpleNamespace(name="vehicle_node"),
+    )
     assert relayed_topics([vehicle], ["controller_node_0"], models) == {
         "controller_node_0": ["/control/group0/voltage"]
     }
     with pytest.raises(ValueError, match="--relay controller_node_1: no node of this process "
                        "reads /control/group1/voltage"):  # fmt: skip
         relayed_topics([vehicle], ["controller_node_1"], models)
+    with pytest.raises(ValueError, match="--relay vehicle_node: hosted in this process"):
+        relayed_topics([vehicle], ["vehicle_node"], models)
+    with pytest.raises(ValueError, match="--relay controller_node_0: given twice"):
+        relayed_topics([vehicle], ["controller_node_0", "controller_node_0"], models)
+
+
+def test_a_relayed_process_names_a_relay_that_reads_all_its_topics():
+    from types import SimpleNamespace
+
+    from maglev_cosim.bringup import validate
+    from maglev_cosim.scenario import Scenario
+    from maglev_nodes.node_main import check_relayed_by
+
+    models = SimpleNamespace(shape=validate(Scenario(speed_kmh=100.0, duration_s=0.01)))
+    ctl = [SimpleNamespace(ls=SimpleNamespace(name=f"controller_node_{g}")) for g in (0, 1)]
+    check_relayed_by(ctl, "vehicle_node", models)  # it reads both groups' voltages
+    with pytest.raises(ValueError, match="--relayed-by controller_node_1: hosted in this"):
+        check_relayed_by(ctl, "controller_node_1", models)
+    with pytest.raises(ValueError, match="guideway_node: it does not read /control/group0/"):
+        check_relayed_by(ctl, "guideway_node", models)

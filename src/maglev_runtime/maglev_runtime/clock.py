@@ -244,7 +244,8 @@ class SimClock:
         if k != self.last_done[name] + 1:
             self.violations.append(
                 f"node {name} acknowledged step {k} after step {self.last_done[name]} "
-                f"(two nodes claiming the role {name}?)"
+                f"(two nodes claiming the role {name}? or a node relayed by another's record "
+                "feed, --relay, that acknowledges on its own: start it with --relayed-by)"
             )
             return
         self.last_done[name] = k

@@ -215,8 +215,9 @@ class LockstepNode:
     def tap(self, topic: str, fn: Callable[[int, str, bytes], None]) -> None:
         """Also hand every accepted message on the input ``topic`` to ``fn(t_ns, topic, data)``
         (its stamp and CDR bytes as received), e.g. to relay it in the process's record feed
-        (:class:`~maglev_runtime.recording.feed.Relay`).  An exception of ``fn`` fails this
-        node (kind contract).
+        (:class:`~maglev_runtime.recording.feed.Relay`).  A ValueError or RuntimeError of
+        ``fn`` fails this node (kind contract: the message cannot be relayed), an
+        ``AcknowledgementLost`` too (kind error, as when it acknowledges a step).
         """
         if topic not in self.inbox:
             raise ValueError(f"{self.name}: {topic} is none of its inputs {sorted(self.inbox)}")
@@ -233,6 +234,8 @@ class LockstepNode:
                 self._accept(topic, codec, data)
             except ContractViolation as exc:
                 self.fail("contract", str(exc))
+            except AcknowledgementLost as exc:  # a relay's feed lost a step (as _acknowledge)
+                self.fail("error", f"relaying {topic}: {exc}")
             finally:
                 if self.counters.first_grant_wall_s is not None:  # as wait_s: run time only
                     self.counters.decode_s += time.perf_counter() - t0
@@ -260,7 +263,9 @@ class LockstepNode:
         if tap is not None:
             try:
                 tap(msg.t_ns, topic, data)
-            except (AcknowledgementLost, RuntimeError, ValueError) as exc:
+            except AcknowledgementLost:
+                raise
+            except (RuntimeError, ValueError) as exc:  # e.g. the feed has the step's topic
                 raise ContractViolation(f"relaying {topic} of step {k}: {exc}") from None
 
     def _consumed(self, topic: str) -> bool:

@@ -533,6 +533,10 @@ def test_a_relay_refuses_what_its_feed_does_not_carry_and_a_failing_tap_fails_th
         Relay(feed, "ctl", ["/a"])
     with pytest.raises(ValueError, match="relay of gw: the record feed must carry the node"):
         Relay(feed, "gw", ["/c"])
+    with pytest.raises(ValueError, match=r"record feed: topic\(s\) /c given twice"):
+        RecordFeed(pub, ["/b", "/c", "/c"], ["veh", "ctl"])
+    with pytest.raises(ValueError, match=r"record feed: node\(s\) ctl given twice"):
+        RecordFeed(pub, ["/b", "/c"], ["ctl", "veh", "ctl"])
     relay = Relay(feed, "ctl", ["/c"])
     with pytest.raises(ValueError, match=r"/b is none of \['/c'\]"):
         relay.add(0, "/b", b"x")

@@ -268,7 +268,9 @@ def test_the_clock_counts_a_shared_acknowledgement_for_each_node_and_refuses_rep
     bus.spin_once(0.0)
     assert clock.last_done == {"a": 1, "b": 1}
     assert clock.violations == [
-        "node a acknowledged step 1 after step 1 (two nodes claiming the role a?)"
+        "node a acknowledged step 1 after step 1 (two nodes claiming the role a? or a node "
+        "relayed by another's record feed, --relay, that acknowledges on its own: start it with "
+        "--relayed-by)"
     ]
 
 

@@ -59,11 +59,15 @@ def sos_filter(sos: np.ndarray, x: np.ndarray) -> np.ndarray:
     -------
     ndarray, the shape of ``x``
     """
-    sos = np.ascontiguousarray(sos, dtype=float)
-    if sos.ndim != 2 or sos.shape[1] != 6 or not np.all(sos[:, 3] == 1.0):
-        raise ValueError(f"sos: shape {sos.shape}; allowed (n_sections, 6) with a0 = 1")
-    x = np.asarray(x, dtype=float)
-    x2 = np.ascontiguousarray(x.reshape(x.shape[0], -1) if x.ndim else x.reshape(1, 1))
+    sos = np.require(sos, dtype=float, requirements=["C", "W"])  # one compiled signature
+    if sos.ndim != 2 or sos.shape[1] != 6:
+        raise ValueError(f"sos: shape {sos.shape}; allowed (n_sections, 6)")
+    if not np.all(sos[:, 3] == 1.0):
+        raise ValueError(f"sos[:, 3] (a0) = {sos[:, 3].tolist()}; allowed 1.0 in every section")
+    x = np.asarray(x)
+    if x.ndim not in (1, 2) or np.iscomplexobj(x):
+        raise ValueError(f"x: a real array of shape {x.shape}; allowed (K,) or (K, n)")
+    x2 = np.require(x.reshape(x.shape[0], -1), dtype=float, requirements=["C", "W"])
     y = np.empty_like(x2)
     _cascade(sos, x2, y)
     return y.reshape(x.shape)
@@ -87,13 +91,20 @@ def bilinear_biquad(b: np.ndarray, a: np.ndarray, fs_hz: float) -> tuple[np.ndar
     -------
     (bz, az), each (3,): coefficients of 1, z⁻¹, z⁻², scaled so that az[0] = 1
     """
+    if not (np.isfinite(fs_hz) and fs_hz > 0):
+        raise ValueError(f"fs_hz = {fs_hz!r}; allowed a finite rate > 0")
     c = 2.0 * fs_hz
 
     def digital(p: np.ndarray) -> np.ndarray:
         p2, p1, p0 = p[0] * c * c, p[1] * c, p[2]
         return np.array([p2 + p1 + p0, 2.0 * (p0 - p2), p2 - p1 + p0])
 
-    bz, az = digital(np.asarray(b, dtype=float)), digital(np.asarray(a, dtype=float))
+    b, a = np.asarray(b, dtype=float), np.asarray(a, dtype=float)
+    if b.shape != (3,) or a.shape != (3,):
+        raise ValueError(f"b, a: shapes {b.shape}, {a.shape}; allowed (3,) each (s², s, 1)")
+    bz, az = digital(b), digital(a)
+    if az[0] == 0.0:
+        raise ValueError(f"a = {a.tolist()}: a(s) has a pole at s = 2 fs (no digital section)")
     return bz / az[0], az / az[0]
 
 

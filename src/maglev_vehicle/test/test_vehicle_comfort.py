@@ -63,15 +63,26 @@ def test_carbody_comfort_per_section():
 
 def test_sos_filter_is_scipy_sosfilt():
     """The compiled cascade performs sosfilt's operations in its order: the same bits."""
+    import platform
+
     signal = pytest.importorskip("scipy.signal")
     x = np.random.default_rng(3).standard_normal((5000, 3))
     sos = C.wk_sos(1000.0)
-    assert np.array_equal(C.sos_filter(sos, x), signal.sosfilt(sos, x, axis=0))
-    assert np.array_equal(C.sos_filter(sos, x[:, 1]), signal.sosfilt(sos, x[:, 1]))
-    with pytest.raises(ValueError, match="sos: shape"):
+    # the same bits where neither side fuses multiply-adds (x86-64: scipy's wheels, numba's
+    # default target); elsewhere rounding may differ in the last bits
+    same = np.array_equal if platform.machine() in ("x86_64", "AMD64") else np.allclose
+    assert same(C.sos_filter(sos, x), signal.sosfilt(sos, x, axis=0))
+    assert same(C.sos_filter(sos, x[:, 1]), signal.sosfilt(sos, x[:, 1]))
+    x_ro = x.copy()
+    x_ro.flags.writeable = False  # a read-only view (a decoded message) filters the same
+    assert np.array_equal(C.sos_filter(sos, x_ro), C.sos_filter(sos, x))
+    with pytest.raises(ValueError, match=r"sos: shape \(4, 5\); allowed \(n_sections, 6\)"):
         C.sos_filter(sos[:, :5], x)
-    with pytest.raises(ValueError, match="a0 = 1"):
+    with pytest.raises(ValueError, match=r"sos\[:, 3\] \(a0\) = \[2.0, 2.0, 2.0, 2.0\]"):
         C.sos_filter(2 * sos, x)
+    for bad in (np.float64(1.0), np.zeros((2, 2, 2)), x + 1j):
+        with pytest.raises(ValueError, match="allowed \\(K,\\) or \\(K, n\\)"):
+            C.sos_filter(sos, bad)
 
 
 @pytest.mark.parametrize("fs_hz", [250.0, 1000.0, 4000.0])
@@ -90,3 +101,7 @@ def test_bilinear_biquad_is_scipy_bilinear(fs_hz):
         assert np.max(np.abs(bz - bs / as_[0])) <= 1e-14 * scale
         assert np.max(np.abs(az - as_ / as_[0])) <= 1e-14 * scale
         assert az[0] == 1.0
+    with pytest.raises(ValueError, match="fs_hz = 0.0; allowed a finite rate > 0"):
+        C.bilinear_biquad([1, 0, 0], [1, 1, 1], 0.0)
+    with pytest.raises(ValueError, match=r"shapes \(2,\), \(3,\); allowed \(3,\) each"):
+        C.bilinear_biquad([1, 0], [1, 1, 1], fs_hz)

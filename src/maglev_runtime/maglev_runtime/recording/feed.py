@@ -37,6 +37,10 @@ class RecordFeed:
     def __init__(self, publisher, topics: Sequence[str], nodes: Sequence[str] = ()) -> None:
         if not topics:
             raise ValueError("a record feed needs at least one topic")
+        for what, names in (("topic", topics), ("node", nodes)):
+            twice = sorted({n for n in names if list(names).count(n) > 1})
+            if twice:
+                raise ValueError(f"record feed: {what}(s) {', '.join(twice)} given twice")
         self._pub = publisher
         self.topics = tuple(topics)
         self.nodes = tuple(nodes)
