@@ -22,7 +22,12 @@ from maglev_cosim.bringup import RunModels, build_models
 from maglev_cosim.scenario import Scenario
 from maglev_interfaces.qos import QOS_LOCKSTEP
 from maglev_interfaces.record_feed import TOPIC_RECORD_FEED, UINT8_MULTI_ARRAY
-from maglev_interfaces.topics import run_topics
+from maglev_interfaces.topics import (
+    CONTROLLER_NODE,
+    TopicSpec,
+    controller_node_name,
+    run_topics,
+)
 from maglev_runtime.bus import create_bus
 from maglev_runtime.bus.base import Bus
 from maglev_runtime.bus.router import load_config_file, parse_tcp_endpoint
@@ -253,15 +258,35 @@ def feed_publisher(bus: Bus, node_name: str):
     return node.create_publisher(TOPIC_RECORD_FEED, UINT8_MULTI_ARRAY, QOS_LOCKSTEP)
 
 
-def check_relay_args(args: argparse.Namespace, models: RunModels) -> None:
-    """``--relay`` and ``--relayed-by`` name nodes of the run, and go with (``--relay``) or
-    without (``--relayed-by``) ``--record-feed``; ValueError naming the option.
+def hosted_names(node_name: str, args: argparse.Namespace) -> list[str]:
+    """The nodes this process hosts, from its options: a container's ``--node``, a
+    controller's ``--group``, else the executable's one node.
+    """
+    if getattr(args, "node", None):
+        return list(args.node)
+    if node_name == CONTROLLER_NODE:
+        return [controller_node_name(args.group)]
+    return [node_name]
+
+
+def _reads(node: str, topic: TopicSpec) -> bool:
+    return any(fnmatch.fnmatchcase(node, pat) for pat in topic.subscribers)
+
+
+def check_relay_args(args: argparse.Namespace, models: RunModels, hosted: list[str]) -> None:
+    """``--relay`` and ``--relayed-by`` of a process hosting ``hosted``, before it connects:
+    nodes of the run, not hosted here, each relayed node's every topic read here, every topic
+    published here read by the ``--relayed-by`` node; ``--relay`` with ``--record-feed``,
+    ``--relayed-by`` without it, not both.  ValueError naming the option and what is allowed.
     """
     names = list(models.shape.node_names)
     for flag, given in (("--relay", args.relay), ("--relayed-by", [args.relayed_by or ""])):
         bad = [n for n in given if n and n not in names]
         if bad:
             raise ValueError(f"{flag} {', '.join(bad)}: not a node of this run; allowed {names}")
+    if args.relay and args.relayed_by:
+        raise ValueError("--relay and --relayed-by exclude each other: a relaying process is "
+                         "not relayed itself (one hop)")  # fmt: skip
     if args.relay and not args.record_feed:
         raise ValueError(
             "--relay: the relayed topics travel in this process's record feed: add --record-feed"
@@ -271,54 +296,43 @@ def check_relay_args(args: argparse.Namespace, models: RunModels) -> None:
             f"--relayed-by {args.relayed_by}: this process's topics travel in that "
             "node's record feed: drop --record-feed"
         )
+    _check_relay_topics(args, run_topics(models.shape.n_groups, models.shape.magnet_model),
+                        hosted, [n for n in names if n not in hosted])  # fmt: skip
 
 
-def relayed_topics(nodes: list[Any], relays: list[str], models: RunModels) -> dict[str, list[str]]:
-    """{relayed node: the per-step topics it publishes} for ``--relay``, each topic read by one
-    of the hosted ``nodes``; ValueError naming a topic none of them reads.
-    """
-    shape = models.shape
-    read = {t for n in nodes for t in n.subscriptions}
-    hosted = [n.ls.name for n in nodes]
-    out = {}
-    for name in relays:
-        if name in hosted or name in out:
+def _check_relay_topics(
+    args: argparse.Namespace, table: list[TopicSpec], hosted: list[str], others: list[str]
+) -> None:
+    """:func:`check_relay_args`' part that reads the topic table."""
+    for i, name in enumerate(args.relay):
+        if name in hosted or name in args.relay[:i]:
+            why = "hosted in this process" if name in hosted else "given twice"
+            raise ValueError(f"--relay {name}: {why}; allowed once each of {others}")
+        for t in table:
+            if t.publisher == name and not any(_reads(n, t) for n in hosted):
+                raise ValueError(
+                    f"--relay {name}: no node of this process ({', '.join(hosted)}) reads "
+                    f"{t.name} (a relayed node's every topic must arrive here)"
+                )
+    by = args.relayed_by
+    if by:
+        own = [t for t in table if t.publisher in hosted]
+        fit = [n for n in others if all(_reads(n, t) for t in own)]
+        unread = [t.name for t in own if not _reads(by, t)] if by not in hosted else []
+        if by in hosted or unread:
+            why = "hosted in this process" if by in hosted else f"it does not read {unread[0]}"
             raise ValueError(
-                f"--relay {name}: " + ("hosted in this process (its feed carries it anyway)"
-                                       if name in hosted else "given twice")
-            )  # fmt: skip
-        topics = [
-            t.name for t in run_topics(shape.n_groups, shape.magnet_model) if t.publisher == name
-        ]
-        unread = [t for t in topics if t not in read]
-        if not topics or unread:
-            raise ValueError(
-                f"--relay {name}: no node of this process reads "
-                f"{', '.join(unread) or 'its topics'} (a relayed node's every topic must arrive "
-                "here)"
+                f"--relayed-by {by}: {why}; allowed a node of another process that reads "
+                f"every topic published here: {fit or 'none'}"
             )
-        out[name] = topics
-    return out
 
 
-def check_relayed_by(nodes: list[Any], relayed_by: str, models: RunModels) -> None:
-    """``--relayed-by NODE``: NODE is not hosted here and reads every topic the hosted
-    ``nodes`` publish (else nothing would ever acknowledge their steps); ValueError naming
-    the first topic it does not read.
+def relayed_topics(relays: list[str], models: RunModels) -> dict[str, list[str]]:
+    """{relayed node: the per-step topics it publishes} for ``--relay`` (checked by
+    :func:`check_relay_args`).
     """
-    shape = models.shape
-    hosted = [n.ls.name for n in nodes]
-    if relayed_by in hosted:
-        raise ValueError(f"--relayed-by {relayed_by}: hosted in this process; allowed a node "
-                         "of another process that reads this one's topics")  # fmt: skip
-    for t in run_topics(shape.n_groups, shape.magnet_model):
-        if t.publisher in hosted and not any(
-            fnmatch.fnmatchcase(relayed_by, pat) for pat in t.subscribers
-        ):
-            raise ValueError(
-                f"--relayed-by {relayed_by}: it does not read {t.name} (published here); "
-                "allowed a node that reads every topic of this process"
-            )
+    table = run_topics(models.shape.n_groups, models.shape.magnet_model)
+    return {name: [t.name for t in table if t.publisher == name] for name in relays}
 
 
 def attach_feed(
@@ -341,10 +355,10 @@ def attach_feed(
     for name, topics in relayed.items():
         relay = Relay(feed, name, topics)
         for t in topics:
-            for n in nodes:
-                if t in n.subscriptions:
-                    n.ls.tap(t, relay.add)
-                    break
+            reader = next((n for n in nodes if t in n.subscriptions), None)
+            if reader is None:  # check_relay_args refuses this before connecting
+                raise ValueError(f"--relay {name}: no node of this process reads {t}")
+            reader.ls.tap(t, relay.add)
     return feed
 
 
@@ -354,12 +368,12 @@ def wire_acknowledgements(
     """Where the hosted ``nodes``' step acknowledgements go: into the process's record feed
     (``feed_pub``, with the nodes it relays, ``--relay``), nowhere (``--relayed-by``: another
     process's feed relays them), or together per step for a container; returns what the
-    executor calls after every round.  ValueError for a relay that cannot work.
+    executor calls after every round (the relay options are checked before connecting:
+    :func:`check_relay_args`).
     """
     if feed_pub is not None:
-        attach_feed(nodes, feed_pub, relayed_topics(nodes, args.relay, models))
+        attach_feed(nodes, feed_pub, relayed_topics(args.relay, models))
     if args.relayed_by:
-        check_relayed_by(nodes, args.relayed_by, models)
         for n in nodes:
             n.ls.acknowledge_with(RelayedAcks())
     # the hosted nodes of a container acknowledge their steps together (in the feed if any)
@@ -388,9 +402,9 @@ def run_node(
         signal.signal(sig, lambda s, _f: signals.append(signal.Signals(s).name))
     try:
         models = load_models(node_name, args, ros_args)  # every input checked before connecting
-        check_relay_args(args, models)
         if check is not None:
             check(models, args)
+        check_relay_args(args, models, hosted_names(node_name, args))
     except ValueError as exc:
         print(f"{node_name}: error: {exc}", file=sys.stderr)
         return 2

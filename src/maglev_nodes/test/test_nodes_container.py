@@ -106,41 +106,63 @@ def test_a_node_refuses_a_relay_it_cannot_have_before_connecting(tmp_path, exe, 
     assert p.returncode == 2 and error in p.stderr, p.stderr
 
 
-def test_a_relay_needs_a_hosted_node_reading_every_topic_of_the_relayed_one():
+def _relay_args(relay=(), relayed_by=None, record_feed=None):
+    from types import SimpleNamespace
+
+    feed = bool(relay) if record_feed is None else record_feed
+    return SimpleNamespace(relay=list(relay), relayed_by=relayed_by, record_feed=feed)
+
+
+@pytest.fixture(scope="module")
+def models():
     from types import SimpleNamespace
 
     from maglev_cosim.bringup import validate
     from maglev_cosim.scenario import Scenario
-    from maglev_nodes.node_main import relayed_topics
 
-    models = SimpleNamespace(shape=validate(Scenario(speed_kmh=100.0, duration_s=0.01)))
-    vehicle = SimpleNamespace(
-        subscriptions=["/control/group0/voltage", "/guideway/nodal_state"],
-        ls=SimpleNamespace(name="vehicle_node"),
+    return SimpleNamespace(shape=validate(Scenario(speed_kmh=100.0, duration_s=0.01)))
+
+
+@pytest.mark.parametrize(
+    "hosted,relay,error",
+    [
+        (["guideway_node"], ["controller_node_1"],
+         r"--relay controller_node_1: no node of this process \(guideway_node\) reads "
+         r"/control/group1/voltage"),
+        (["vehicle_node"], ["vehicle_node"], "--relay vehicle_node: hosted in this process"),
+        (["vehicle_node"], ["controller_node_0", "controller_node_0"],
+         "--relay controller_node_0: given twice"),
+    ],
+)  # fmt: skip
+def test_a_relay_needs_a_hosted_node_reading_every_topic_of_the_relayed_one(
+    models, hosted, relay, error
+):
+    from maglev_nodes.node_main import check_relay_args, relayed_topics
+
+    check_relay_args(
+        _relay_args(["controller_node_0", "controller_node_2"]), models, ["vehicle_node"]
     )
-    assert relayed_topics([vehicle], ["controller_node_0"], models) == {
+    assert relayed_topics(["controller_node_0"], models) == {
         "controller_node_0": ["/control/group0/voltage"]
     }
-    with pytest.raises(ValueError, match="--relay controller_node_1: no node of this process "
-                       "reads /control/group1/voltage"):  # fmt: skip
-        relayed_topics([vehicle], ["controller_node_1"], models)
-    with pytest.raises(ValueError, match="--relay vehicle_node: hosted in this process"):
-        relayed_topics([vehicle], ["vehicle_node"], models)
-    with pytest.raises(ValueError, match="--relay controller_node_0: given twice"):
-        relayed_topics([vehicle], ["controller_node_0", "controller_node_0"], models)
+    with pytest.raises(ValueError, match=error):
+        check_relay_args(_relay_args(relay), models, hosted)
 
 
-def test_a_relayed_process_names_a_relay_that_reads_all_its_topics():
-    from types import SimpleNamespace
+def test_a_relayed_process_names_a_relay_that_reads_all_its_topics(models):
+    from maglev_nodes.node_main import check_relay_args
 
-    from maglev_cosim.bringup import validate
-    from maglev_cosim.scenario import Scenario
-    from maglev_nodes.node_main import check_relayed_by
-
-    models = SimpleNamespace(shape=validate(Scenario(speed_kmh=100.0, duration_s=0.01)))
-    ctl = [SimpleNamespace(ls=SimpleNamespace(name=f"controller_node_{g}")) for g in (0, 1)]
-    check_relayed_by(ctl, "vehicle_node", models)  # it reads both groups' voltages
-    with pytest.raises(ValueError, match="--relayed-by controller_node_1: hosted in this"):
-        check_relayed_by(ctl, "controller_node_1", models)
+    ctl = ["controller_node_0", "controller_node_1"]
+    check_relay_args(_relay_args(relayed_by="vehicle_node"), models, ctl)  # reads both voltages
+    with pytest.raises(ValueError, match="--relayed-by controller_node_1: hosted in this process"
+                       r"; allowed .*: \['vehicle_node'\]"):  # fmt: skip
+        check_relay_args(_relay_args(relayed_by="controller_node_1"), models, ctl)
     with pytest.raises(ValueError, match="guideway_node: it does not read /control/group0/"):
-        check_relayed_by(ctl, "guideway_node", models)
+        check_relay_args(_relay_args(relayed_by="guideway_node"), models, ctl)
+    # the vehicle's sensors are read by controller_node_* (a pattern), its forces by the guideway
+    with pytest.raises(ValueError, match="controller_node_0: it does not read /vehicle/magnet_f"):
+        check_relay_args(_relay_args(relayed_by="controller_node_0"), models, ["vehicle_node"])
+    with pytest.raises(ValueError, match="--relay and --relayed-by exclude each other"):
+        check_relay_args(
+            _relay_args(["controller_node_0"], "guideway_node"), models, ["vehicle_node"]
+        )

@@ -216,8 +216,9 @@ class LockstepNode:
         """Also hand every accepted message on the input ``topic`` to ``fn(t_ns, topic, data)``
         (its stamp and CDR bytes as received), e.g. to relay it in the process's record feed
         (:class:`~maglev_runtime.recording.feed.Relay`).  A ValueError or RuntimeError of
-        ``fn`` fails this node (kind contract: the message cannot be relayed), an
-        ``AcknowledgementLost`` too (kind error, as when it acknowledges a step).
+        ``fn`` fails this node (kind contract: the message cannot be relayed); an
+        ``AcknowledgementLost``, or any other exception, too (kind error, as when it
+        acknowledges a step or a phase raises).
         """
         if topic not in self.inbox:
             raise ValueError(f"{self.name}: {topic} is none of its inputs {sorted(self.inbox)}")
@@ -236,6 +237,9 @@ class LockstepNode:
                 self.fail("contract", str(exc))
             except AcknowledgementLost as exc:  # a relay's feed lost a step (as _acknowledge)
                 self.fail("error", f"relaying {topic}: {exc}")
+            except Exception as exc:  # a bug (a tap's, a validator's): report, never vanish
+                tb = traceback.format_exc(limit=6)
+                self.fail("error", f"input {topic} raised {type(exc).__name__}: {exc}\n{tb}")
             finally:
                 if self.counters.first_grant_wall_s is not None:  # as wait_s: run time only
                     self.counters.decode_s += time.perf_counter() - t0

@@ -549,3 +549,36 @@ def test_a_relay_refuses_what_its_feed_does_not_carry_and_a_failing_tap_fails_th
     bus.spin_once(0.0)
     assert veh.failure["kind"] == "contract"
     assert veh.failure["reason"].startswith("relaying /c of step 0: record feed: /c published")
+
+
+def test_a_relay_that_loses_an_acknowledged_step_fails_its_node_as_an_error():
+    """The relaying node acknowledged step 0 without its own topic /b; the relayed /c then
+    completes every acknowledgement of a step that can never be sent: the node fails (kind
+    error, as when it acknowledges), naming the topic it relayed and what the step lacks.
+    """
+    from maglev_runtime.lockstep import LockstepNode, Phase
+    from maglev_runtime.recording.feed import Relay
+
+    bus, pub = _feed_bus()
+    feed = RecordFeed(pub, ["/b", "/c"], ["veh", "ctl"])
+    veh = LockstepNode(bus, "veh", H, 3, {"/c": CODECS["/c"]}, [Phase("a", ("/c",), print)])
+    veh.tap("/c", Relay(feed, "ctl", ["/c"]).add)
+    feed.ack(0, "veh")  # /b of step 0 never published
+    bus.create_node("ctl").create_publisher("/c", JS, QOS_LOCKSTEP).publish_cdr(_messages(0)["/c"])
+    bus.spin_once(0.0)
+    assert veh.failure["kind"] == "error"
+    assert veh.failure["reason"].startswith(
+        "relaying /c: record feed: veh, ctl finished the step at t = 0 ns without publishing /b"
+    )
+
+
+def test_an_input_callback_that_raises_fails_the_node_as_an_error():
+    from maglev_runtime.lockstep import LockstepNode, Phase
+
+    bus, _pub = _feed_bus()
+    veh = LockstepNode(bus, "veh", H, 3, {"/c": CODECS["/c"]}, [Phase("a", ("/c",), print)])
+    veh.tap("/c", lambda *_a: 1 / 0)
+    bus.create_node("ctl").create_publisher("/c", JS, QOS_LOCKSTEP).publish_cdr(_messages(0)["/c"])
+    bus.spin_once(0.0)
+    assert veh.failure["kind"] == "error"
+    assert veh.failure["reason"].startswith("input /c raised ZeroDivisionError: division by zero")

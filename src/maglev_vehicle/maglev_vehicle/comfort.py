@@ -59,6 +59,8 @@ def sos_filter(sos: np.ndarray, x: np.ndarray) -> np.ndarray:
     -------
     ndarray, the shape of ``x``
     """
+    if np.iscomplexobj(sos):
+        raise ValueError("sos: complex coefficients; allowed real (n_sections, 6)")
     sos = np.require(sos, dtype=float, requirements=["C", "W"])  # one compiled signature
     if sos.ndim != 2 or sos.shape[1] != 6:
         raise ValueError(f"sos: shape {sos.shape}; allowed (n_sections, 6)")
@@ -67,7 +69,7 @@ def sos_filter(sos: np.ndarray, x: np.ndarray) -> np.ndarray:
     x = np.asarray(x)
     if x.ndim not in (1, 2) or np.iscomplexobj(x):
         raise ValueError(f"x: a real array of shape {x.shape}; allowed (K,) or (K, n)")
-    x2 = np.require(x.reshape(x.shape[0], -1), dtype=float, requirements=["C", "W"])
+    x2 = np.require(x[:, None] if x.ndim == 1 else x, dtype=float, requirements=["C", "W"])
     y = np.empty_like(x2)
     _cascade(sos, x2, y)
     return y.reshape(x.shape)

@@ -76,6 +76,11 @@ def test_sos_filter_is_scipy_sosfilt():
     x_ro = x.copy()
     x_ro.flags.writeable = False  # a read-only view (a decoded message) filters the same
     assert np.array_equal(C.sos_filter(sos, x_ro), C.sos_filter(sos, x))
+    assert len(C._cascade.signatures) == 1  # the read-only input was copied, not compiled for
+    assert C.sos_filter(sos, np.zeros((0, 3))).shape == (0, 3)
+    assert C.sos_filter(sos, np.zeros(0)).shape == (0,)
+    with pytest.raises(ValueError, match="sos: complex coefficients"):
+        C.sos_filter(sos + 0j, x)
     with pytest.raises(ValueError, match=r"sos: shape \(4, 5\); allowed \(n_sections, 6\)"):
         C.sos_filter(sos[:, :5], x)
     with pytest.raises(ValueError, match=r"sos\[:, 3\] \(a0\) = \[2.0, 2.0, 2.0, 2.0\]"):
