@@ -90,11 +90,11 @@ class Layout:
 
         Process i qualifies when one node M of another feeding process reads every topic the
         nodes of i publish, and each of them publishes a topic once its role's last phase has
-        run (:func:`_publishes_last`).  M
-        receives those messages at every step anyway, so its process's record feed carries
-        them to the recorder as received, with their publisher's acknowledgement of the step
-        once all its topics of the step are in (a node publishes last in its step, so they
-        prove it done).  Process i then sends its topics and nothing else: in the per-node
+        run (:func:`_publishes_last`).  M receives those messages at every step anyway, so its
+        process's record feed carries them to the recorder as received, with their publisher's
+        acknowledgement of the step once all its topics of the step are in (a node publishes
+        last in its step, so they prove it done).  Process i then sends its topics and nothing
+        else: in the per-node
         layout each controller's process sends its voltages, and the vehicle's feed carries
         them with the controllers' acknowledgements.  A relaying node's own process is not
         relayed (one hop).

@@ -534,9 +534,9 @@ class AckBatch:
 class RelayedAcks:
     """The acknowledgements of a node whose steps another process acknowledges: that process
     receives every topic the node publishes and relays them in its record feed, with the
-    node's acknowledgement once all of a step's are in (:class:`~maglev_runtime.recording.feed.
-    Relay`).  The node publishes its topics last in a step, so their arrival proves the step
-    done; it sends nothing else.
+    node's acknowledgement once all of a step's are in
+    (:class:`~maglev_runtime.recording.feed.Relay`).  The node publishes its topics last in a
+    step, so their arrival proves the step done; it sends nothing else.
     """
 
     def add(self, t_ns: int, name: str) -> None:
