@@ -90,6 +90,39 @@ def test_sigkill_of_a_controller_stops_the_run_naming_it(tmp_path, router_endpoi
     )
 
 
+def test_a_hung_controller_is_named_by_the_input_its_relay_waited_for(tmp_path, router_endpoint):
+    """A controller that stops (SIGSTOP) mid-run: the vehicle cannot finish the step, so the
+    stall names it and every controller it relays; the run's error then adds what the nodes of
+    the stalled step waited for, which names the hung controller's voltage topic.
+    """
+    p, out = _start(tmp_path, "processes", "--zenoh-router", router_endpoint,
+                    "--stall-timeout-s", "2")  # fmt: skip
+    ctl = []
+    try:
+        wait_progress(p, out / "run.mcap", timeout_s=60.0)
+        ctl = [
+            pid
+            for pid, cmd in children(p.pid).items()
+            if "controller_node" in cmd and "--group 1" in cmd
+        ]
+        assert len(ctl) == 1, children(p.pid)
+        os.kill(ctl[0], signal.SIGSTOP)
+        _, err = p.communicate(timeout=60)
+    finally:
+        for pid in ctl:
+            if pid_alive(pid):
+                os.kill(pid, signal.SIGCONT)  # let it take the launcher's SIGTERM, or exit
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 1, err[-3000:]
+    summ = json.loads((out / "summary.json").read_text())
+    assert summ["status"] == "failed" and "stalled at step" in summ["error"], summ["error"]
+    k = int(summ["error"].split("stalled at step ")[1].split()[0])
+    assert summ["error"].endswith(
+        f"; vehicle_node waited for /control/group1/voltage at step {k}"
+    ), summ["error"]
+
+
 @pytest.mark.parametrize("mode,sig", [("processes", signal.SIGTERM), ("single", signal.SIGINT)])
 def test_signal_to_maglev_run_stops_everything_and_closes_the_mcap(
     tmp_path, router_endpoint, mode, sig

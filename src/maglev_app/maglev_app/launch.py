@@ -218,10 +218,34 @@ def _read_counters(log: Path) -> dict[str, dict]:
         if line.startswith('{"node"'):
             try:
                 rec = json.loads(line)
-                out[rec["node"]] = rec["counters"]
-            except (ValueError, KeyError):
+                out[rec["node"]] = dict(rec["counters"])
+            except (ValueError, KeyError, TypeError):
                 continue
+            if rec.get("waiting_for"):
+                out[rec["node"]]["waiting_for"] = rec["waiting_for"]
     return out
+
+
+def _stall_detail(err: str | None, counters: dict[str, dict]) -> str | None:
+    """A stall's error with what the nodes at the earliest step still waited for at their exit
+    (a relaying node's missing input names the relayed node that did not deliver), e.g.
+    ``…; vehicle_node waited for /control/group1/voltage at step 812``; nodes a step further
+    wait for that step's inputs, which is no news.
+    """
+    waits = {
+        node: c["waiting_for"]
+        for node, c in counters.items()
+        if isinstance(c.get("waiting_for"), dict)
+    }
+    if not err or "stalled at step" not in err or not waits:
+        return err
+    first = min(w["step"] for w in waits.values())
+    told = [
+        f"{node} waited for {', '.join(w['topics'])} at step {first}"
+        for node, w in sorted(waits.items())
+        if w["step"] == first
+    ]
+    return f"{err}; {'; '.join(told)}"
 
 
 class _Processes:
@@ -429,7 +453,7 @@ def _processes_result(
     }
     return LaunchResult(
         status,
-        err,
+        _stall_detail(err, counters),
         int(res.get("completed_steps", 0)),
         shape.n_steps,
         shape.h_s,

@@ -225,3 +225,32 @@ def test_the_launcher_starts_the_relayed_processes_and_their_relay_with_their_fl
         assert tail(n) == ["--relayed-by", "vehicle_node"]
     plain = node_commands(Path("s.yaml"), "tcp/127.0.0.1:1", None, lay)  # --record-feed off
     assert not any(a.startswith(("--record-feed", "--relay")) for c in plain.values() for a in c)
+
+
+def test_a_stall_s_error_names_what_the_earliest_nodes_waited_for(tmp_path):
+    """The nodes' exit lines say what they waited for; a stall's error adds those of the
+    stalled step (a relaying vehicle's missing voltage names the hung controller), and leaves
+    other errors alone.
+    """
+    import json
+
+    from maglev_app.launch import _read_counters, _stall_detail
+
+    log = tmp_path / "vehicle_node.log"
+    wait = {"step": 812, "topics": ["/control/group1/voltage"]}
+    log.write_text(
+        "vehicle_node: run failed at step 812: ...\n"
+        + json.dumps({"node": "vehicle_node", "counters": {"steps": 812}, "waiting_for": wait})
+        + "\n"
+        + json.dumps({"node": "controller_node_0", "counters": {"steps": 813}})
+        + "\n"
+    )
+    counters = _read_counters(log)
+    assert counters["vehicle_node"] == {"steps": 812, "waiting_for": wait}
+    counters["controller_node_0"]["waiting_for"] = {"step": 813, "topics": ["/vehicle/x"]}
+    err = "node(s) vehicle_node, controller_node_1 stalled at step 812 (t = 0.8120 s): ..."
+    assert _stall_detail(err, counters) == (
+        err + "; vehicle_node waited for /control/group1/voltage at step 812"
+    )
+    assert _stall_detail("node controller_node_1 failed at step 3", counters).endswith("step 3")
+    assert _stall_detail(err, {"vehicle_node": {"steps": 812}}) == err

@@ -240,12 +240,11 @@ def report_exit(nodes: list[Any]) -> int:
         codes.append(rc)
         if line:
             print(line, file=sys.stderr)
-        print(
-            json.dumps(
-                {"node": ls.name, "counters": ls.counters.as_values(), "status": ls.stopped}
-            ),
-            file=sys.stderr,
-        )
+        rec = {"node": ls.name, "counters": ls.counters.as_values(), "status": ls.stopped}
+        waits = ls.waiting_for()
+        if waits:  # a stalled run: the inputs this node never got (a relay names its nodes')
+            rec["waiting_for"] = {"step": ls.k, "topics": waits}
+        print(json.dumps(rec), file=sys.stderr)
     return worst_exit_code(codes)
 
 

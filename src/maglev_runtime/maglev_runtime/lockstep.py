@@ -335,6 +335,16 @@ class LockstepNode:
         """Every step of the run is done."""
         return self.k >= self.n_steps
 
+    def waiting_for(self) -> list[str]:
+        """The inputs of step :attr:`k`'s current phase that have not arrived (empty when the
+        node is finished, failed, or waits only for the clock's grant): what a stalled node
+        waits for, so that a stall names the node that did not deliver.
+        """
+        if self.finished or self.failure is not None or self.k > self.granted:
+            return []
+        ph = self.phases[self.phase_idx]
+        return [t for t in ph.inputs if self.k not in self.inbox[t]]
+
     @property
     def stopped(self) -> str | None:
         """The status of the clock's stop command, once received."""
