@@ -51,19 +51,25 @@ def _assert_prefix(path, k):
     return run
 
 
+def _controller_pid(p: subprocess.Popen, group: int) -> int:
+    """The pid of the run's ``controller_node --group <group>`` process (a child of ``p``)."""
+    ctl = [
+        pid
+        for pid, cmd in children(p.pid).items()
+        if "controller_node" in cmd and f"--group {group}" in cmd
+    ]
+    assert len(ctl) == 1, children(p.pid)
+    return ctl[0]
+
+
 def test_sigkill_of_a_controller_stops_the_run_naming_it(tmp_path, router_endpoint):
     p, out = _start(tmp_path, "processes", "--zenoh-router", router_endpoint)
     try:
         wait_progress(p, out / "run.mcap", timeout_s=60.0)
-        ctl = [
-            pid
-            for pid, cmd in children(p.pid).items()
-            if "controller_node" in cmd and "--group 1" in cmd
-        ]
-        assert len(ctl) == 1, children(p.pid)
+        ctl = _controller_pid(p, 1)
         seen = recorded_steps(out / "run.mcap")
         t_kill = time.time_ns()
-        os.kill(ctl[0], signal.SIGKILL)
+        os.kill(ctl, signal.SIGKILL)
         _, err = p.communicate(timeout=60)
     finally:
         if p.poll() is None:
@@ -100,12 +106,7 @@ def test_a_hung_controller_is_named_by_the_input_its_relay_waited_for(tmp_path, 
     ctl = []
     try:
         wait_progress(p, out / "run.mcap", timeout_s=60.0)
-        ctl = [
-            pid
-            for pid, cmd in children(p.pid).items()
-            if "controller_node" in cmd and "--group 1" in cmd
-        ]
-        assert len(ctl) == 1, children(p.pid)
+        ctl = [_controller_pid(p, 1)]
         os.kill(ctl[0], signal.SIGSTOP)
         _, err = p.communicate(timeout=60)
     finally:

@@ -22,7 +22,6 @@ and so are the recorded bytes.
 
 from __future__ import annotations
 
-import fnmatch
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -71,17 +70,15 @@ class Layout:
         so a process with no other topic gains nothing.  Some of them send no feed of their
         own: another one's relays their topics (:meth:`relays`).
         """
-        at_clock = set(self.processes[0][1:])
-
-        def read_at_clock(subscribers: tuple[str, ...]) -> bool:
-            return any(fnmatch.fnmatchcase(n, pat) for pat in subscribers for n in at_clock)
-
+        at_clock = self.processes[0][1:]
         topics = run_topics(shape.n_groups, shape.magnet_model)
         return [
             i
             for i, nodes in enumerate(self.processes)
             if i > 0
-            and any(t.publisher in nodes and not read_at_clock(t.subscribers) for t in topics)
+            and any(
+                t.publisher in nodes and not any(t.read_by(n) for n in at_clock) for t in topics
+            )
         ]
 
     def relays(self, shape: RunShape, feeding: list[int]) -> dict[int, str]:
@@ -110,13 +107,7 @@ class Layout:
                 continue
             readers = None
             for t in pub:
-                got = {
-                    n
-                    for n, j in host.items()
-                    if j != i
-                    and j in feeding
-                    and any(fnmatch.fnmatchcase(n, pat) for pat in t.subscribers)
-                }
+                got = {n for n, j in host.items() if j != i and j in feeding and t.read_by(n)}
                 readers = got if readers is None else readers & got
             if readers:
                 out[i] = min(readers)

@@ -8,6 +8,7 @@ table below says what position/velocity/effort carry on each topic (SI units).
 from __future__ import annotations
 
 import dataclasses
+import fnmatch
 import functools
 from dataclasses import dataclass
 
@@ -34,6 +35,12 @@ class TopicSpec:
     fields: str  # what position / velocity / effort carry
     phase: str
     signal: str | None
+
+    def read_by(self, node: str) -> bool:
+        """Whether node ``node`` subscribes to this topic (``subscribers`` may hold patterns,
+        e.g. ``controller_node_*``).
+        """
+        return any(fnmatch.fnmatchcase(node, pat) for pat in self.subscribers)
 
 
 T_NODAL = "/guideway/nodal_state"

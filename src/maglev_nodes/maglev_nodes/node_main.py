@@ -11,7 +11,6 @@ A node may be started before the sim clock and its router: it retries connecting
 from __future__ import annotations
 
 import argparse
-import fnmatch
 import json
 import signal
 import sys
@@ -268,10 +267,6 @@ def hosted_names(node_name: str, args: argparse.Namespace) -> list[str]:
     return [node_name]
 
 
-def _reads(node: str, topic: TopicSpec) -> bool:
-    return any(fnmatch.fnmatchcase(node, pat) for pat in topic.subscribers)
-
-
 def check_relay_args(args: argparse.Namespace, models: RunModels, hosted: list[str]) -> None:
     """``--relay`` and ``--relayed-by`` of a process hosting ``hosted``, before it connects:
     nodes of the run, not hosted here, each relayed node's every topic read here, every topic
@@ -308,7 +303,7 @@ def _check_relay_topics(
             why = "hosted in this process" if name in hosted else "given twice"
             raise ValueError(f"--relay {name}: {why}; allowed once each of {others}")
         for t in table:
-            if t.publisher == name and not any(_reads(n, t) for n in hosted):
+            if t.publisher == name and not any(t.read_by(n) for n in hosted):
                 raise ValueError(
                     f"--relay {name}: no node of this process ({', '.join(hosted)}) reads "
                     f"{t.name} (a relayed node's every topic must arrive here)"
@@ -316,8 +311,8 @@ def _check_relay_topics(
     by = args.relayed_by
     if by:
         own = [t for t in table if t.publisher in hosted]
-        fit = [n for n in others if all(_reads(n, t) for t in own)]
-        unread = [t.name for t in own if not _reads(by, t)] if by not in hosted else []
+        fit = [n for n in others if all(t.read_by(n) for t in own)]
+        unread = [t.name for t in own if not t.read_by(by)] if by not in hosted else []
         if by in hosted or unread:
             why = "hosted in this process" if by in hosted else f"it does not read {unread[0]}"
             raise ValueError(

@@ -159,7 +159,7 @@ class Relay:
                 f"its topics {list(topics)} (missing {missing})"
             )
         self._feed, self.name, self.topics = feed, name, frozenset(topics)
-        #: t_ns -> topics of the step in so far
+        #: t_ns -> how many of its topics of the step are in so far (until all are)
         self._got: dict[int, int] = {}
 
     def add(self, t_ns: int, topic: str, data: bytes) -> None:
