@@ -107,6 +107,7 @@ def test_nan_is_detected_at_the_step_it_appears(tmp_path, monkeypatch, field, k_
             arr = np.array(getattr(vo, field), dtype=float)
             arr[3] = np.nan
             setattr(vo, field, arr)
+            vo.finite = None  # changed after the vehicle made it: no longer known finite
         return vo
 
     monkeypatch.setattr(VehicleSubsystem, "output", poisoned)
@@ -139,13 +140,12 @@ def test_nan_in_the_direct_scheduler_is_flagged_at_its_step(monkeypatch):
     orig = VehicleSubsystem.output
 
     def poisoned(self, k, rail):
-        vo = orig(self, k, rail)
-        if k == 17:
-            vo.force_n = np.where(np.arange(vo.force_n.size) == 0, np.inf, vo.force_n)
-        return vo
+        if k == 17:  # the state itself: the output kernel's own check must see it
+            self.phi = np.where(np.arange(self.phi.size) == 0, np.inf, self.phi)
+        return orig(self, k, rail)
 
     monkeypatch.setattr(VehicleSubsystem, "output", poisoned)
     r = run_single(Scenario.from_dict(H.SHORT))
     assert not r.stable and r.steps_done == 17 and "numerical divergence" in r.unstable_cause
     assert "t = 0.0170 s" in r.unstable_cause
-    RESULTS.append("inf in force (direct) at step 17")
+    RESULTS.append("inf in a flux (direct) at step 17")

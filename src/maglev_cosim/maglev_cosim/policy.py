@@ -164,11 +164,10 @@ class SafetyMonitor:
 
         ``vo`` is a ``maglev_vehicle.subsystem.VehicleOutputs``.
         """
-        arrays = [getattr(vo, f) for f, _ in _CHECKED]
-        nonfinite = not all_finite(*arrays)
+        nonfinite = not (vo.finite or all_finite(*(getattr(vo, f) for f, _ in _CHECKED)))
         cause = self.gap_cause(vo, finite=not nonfinite)
         if cause is None and nonfinite:
-            bad = [name for (_f, name), a in zip(_CHECKED, arrays) if not np.all(np.isfinite(a))]
+            bad = [name for f, name in _CHECKED if not np.all(np.isfinite(getattr(vo, f)))]
             cause = (
                 f"numerical divergence (non-finite {', '.join(bad)}) at step {vo.k} "
                 f"(t = {vo.t_s:.4f} s), v = {self.policy.speed_kmh:g} km/h"

@@ -40,6 +40,7 @@ def _outputs(gap, k=3, **over):
         qd=np.zeros(6),
         qdd=np.zeros(6),
         flux=z + 0.01,
+        finite=None,  # not known: the monitor checks the arrays
     )
     fields.update(over)
     return SimpleNamespace(**fields)

@@ -138,6 +138,19 @@ def foh_discretisation(omega: np.ndarray, zeta: float, h: float) -> FohDiscretis
     return FohDiscretisation(Ad, B0, B1)
 
 
+def _nodal_state_map(mode_nodes: np.ndarray) -> np.ndarray:
+    """The matrix (2 n_modes, 4 n_nodes) that maps a slot's [q, q̇] to its nodal [w, φ, ẇ, φ̇]
+    at every node, node-major (one matrix product gives :meth:`Guideway.nodal_state`).
+
+    ``mode_nodes`` : (n_nodes, 2, n_modes) the modes' nodal [w, φ] (``Beam.mode_nodes``).
+    """
+    n_nodes, _, n_modes = mode_nodes.shape
+    out = np.zeros((2 * n_modes, n_nodes, 4))
+    out[:n_modes, :, 0:2] = mode_nodes.transpose(2, 0, 1)
+    out[n_modes:, :, 2:4] = mode_nodes.transpose(2, 0, 1)
+    return out.reshape(2 * n_modes, 4 * n_nodes)
+
+
 class Guideway:
     """Ring of ``n_beams`` identical beams realising an infinite pillared guideway.
 
@@ -177,6 +190,7 @@ class Guideway:
         self.q = np.zeros((self.n_beams, self.n_modes))
         self.qd = np.zeros((self.n_beams, self.n_modes))
         self._psi_mid = beam.modal_shapes(np.array([0.5 * beam.L]))[0][0]
+        self._state_map = _nodal_state_map(beam.mode_nodes)
         self._slots = np.arange(self.n_beams, dtype=np.intp)
         self._ring = self._ring_tuple()
         compile_kernels()
@@ -311,7 +325,8 @@ class Guideway:
         Units [m, rad, m/s, rad/s]; what the vehicle side needs to interpolate
         deflection and rate at its own points with eq. (2)-(3).
         """
-        return np.concatenate([self._nodal(self.q), self._nodal(self.qd)], axis=2)
+        qq = np.concatenate((self.q, self.qd), axis=1)
+        return (qq @ self._state_map).reshape(self.n_beams, self.beam.n_nodes, 4)
 
     def nodal_loads(self, x: np.ndarray, F: np.ndarray) -> np.ndarray:
         """Equivalent nodal forces/torques per ring slot, eq. (4)-(5).

@@ -157,7 +157,7 @@ ENCODERS: dict[str, Callable] = {
     T.T_NODAL_LOADS: _nodal_loads,
     T.T_SENSORS: _vehicle(lambda vo, mech: (vo.gap_gmu_m, vo.current_a, vo.zdd_gmu_m_s2)),
     T.T_GAP_GMU: _vehicle(lambda vo, mech: (vo.gap_gmu_m, vo.gap_rate_gmu_m_s)),
-    T.T_MOTION_GMU: _vehicle(lambda vo, mech: (vo.z_gmu_m, mech.C_gmu @ vo.qd, vo.zdd_gmu_m_s2)),
+    T.T_MOTION_GMU: _vehicle(lambda vo, mech: (vo.z_gmu_m, vo.zd_gmu_m_s, vo.zdd_gmu_m_s2)),
     T.T_CURRENT: _vehicle(lambda vo, mech: (vo.current_a,)),
     T.T_FORCE: _vehicle(
         lambda vo, mech: (vo.x_fap_m, np.full(mech.n_hm, vo.speed_m_s), vo.force_n)

@@ -71,6 +71,31 @@ class RhsOutputs(NamedTuple):
     cur: np.ndarray
 
 
+class PointOutputs(NamedTuple):
+    """Arrays :func:`output` writes besides :class:`RhsOutputs` (n_hm half magnets, n_pts rail
+    points: the FAPs, the GMUs and, with the fine model, the poles).
+
+    Attributes
+    ----------
+    wdot : (n_pts,) rail rate along the moving train, w_t + v w_x [m/s]
+    z_fap, zd_fap : (n_hm,) magnet position [m, down] and velocity [m/s] at the FAPs
+    gap_fap, gap_rate_fap : (n_hm,) air gap at the FAPs [m] and its rate [m/s]
+    z_gmu, zd_gmu, zdd_gmu : (n_hm,) magnet position, velocity, acceleration at the GMUs
+    gap_gmu, gap_rate_gmu : (n_hm,) air gap at the GMUs [m] and its rate [m/s]
+    """
+
+    wdot: np.ndarray
+    z_fap: np.ndarray
+    zd_fap: np.ndarray
+    gap_fap: np.ndarray
+    gap_rate_fap: np.ndarray
+    z_gmu: np.ndarray
+    zd_gmu: np.ndarray
+    zdd_gmu: np.ndarray
+    gap_gmu: np.ndarray
+    gap_rate_gmu: np.ndarray
+
+
 def plain(struct) -> tuple:
     """``struct`` (a NamedTuple, maybe of NamedTuples) as plain nested tuples, for the kernels."""
     return tuple(plain(v) if isinstance(v, tuple) else v for v in struct)
@@ -268,3 +293,71 @@ def rk4(y, u, w0, wdot, dt, substeps, acc_ext, i_max, mech, mag, fine, diag):  #
         for i in range(m):
             y[i] = y[i] + h6 * (ks[0, i] + 2.0 * ks[1, i] + 2.0 * ks[2, i] + ks[3, i])
     return y
+
+
+@njit(cache=True)
+def _points(C, y2, qdd, s_des, w, wdot, z, zd, zdd, gap, gap_rate):
+    """Kinematics of the points with rows ``C`` (CSR, z = s_des + C q) and their air gaps to
+    the rail ``w`` moving at ``wdot``; ``zdd`` empty: accelerations not wanted.
+    """
+    n = y2.shape[0] // 2
+    want_acc = zdd.shape[0] > 0
+    for j in range(C.indptr.shape[0] - 1):
+        a = 0.0
+        b = 0.0
+        c = 0.0
+        for p in range(C.indptr[j], C.indptr[j + 1]):
+            a += C.data[p] * y2[C.indices[p]]
+            b += C.data[p] * y2[n + C.indices[p]]
+            if want_acc:
+                c += C.data[p] * qdd[C.indices[p]]
+        z[j] = s_des + a
+        zd[j] = b
+        if want_acc:
+            zdd[j] = c
+        gap[j] = z[j] - w[j]
+        gap_rate[j] = b - wdot[j]
+
+
+@njit(cache=True)
+def _sum(a):
+    t = 0.0
+    for x in a.flat:
+        t += x
+    return t
+
+
+@njit(cache=True)
+def output(
+    y2, phi, u, w, w_x, w_t, v, acc_ext, i_max, mech, mag, fine, diag, c_hm, c_gmu, rhs_out, out
+):
+    """The vehicle's outputs at t_k in one call: :func:`rhs` at the force points, then the
+    kinematics and air gaps at the FAPs and GMUs (``c_hm``, ``c_gmu``: their rows, CSR).
+
+    ``w``, ``w_x``, ``w_t`` (n_pts,) are the rail's deflection [m], slope and rate at fixed x
+    [m/s] at the FAPs, the GMUs and (fine model) the poles, in this order; ``v`` the speed
+    [m/s]; the force points are the FAPs (coarse) or the poles.  The current is that of the
+    voltages ``u``.  Writes ``rhs_out`` (:class:`RhsOutputs`) and ``out``
+    (:class:`PointOutputs`).
+
+    Returns True if the state and every output is finite: a finite sum of them (else some
+    value may still be finite but large; the caller checks the elements).
+    """
+    ro = RhsOutputs(*rhs_out)
+    po = PointOutputs(*out)
+    n_hm = phi.shape[0]
+    for i in range(w.shape[0]):
+        po.wdot[i] = w_t[i] + v * w_x[i]
+    f0 = 0 if FineConstants(*fine).pole_start.shape[0] == 0 else 2 * n_hm
+    rhs(y2, phi, u, w[f0:], po.wdot[f0:], acc_ext, u, i_max, mech, mag, fine, diag, rhs_out)
+    s_des = _mechanics(mech).s_des_m
+    h, g = CSRMatrix(*c_hm), CSRMatrix(*c_gmu)
+    none = np.empty(0)
+    _points(h, y2, ro.qdd, s_des, w, po.wdot, po.z_fap, po.zd_fap, none, po.gap_fap,
+            po.gap_rate_fap)  # fmt: skip
+    _points(g, y2, ro.qdd, s_des, w[n_hm:], po.wdot[n_hm:], po.z_gmu, po.zd_gmu, po.zdd_gmu,
+            po.gap_gmu, po.gap_rate_gmu)  # fmt: skip
+    total = _sum(y2) + _sum(phi) + _sum(ro.qdd) + _sum(ro.F) + _sum(ro.cur)
+    for a in (po.gap_fap, po.gap_rate_fap, po.z_gmu, po.zdd_gmu, po.gap_gmu, po.gap_rate_gmu):
+        total += _sum(a)
+    return np.isfinite(total)

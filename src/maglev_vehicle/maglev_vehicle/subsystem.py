@@ -17,12 +17,14 @@ are the compiled kernels of ``kernels.py``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from . import kernels
 from .magnet_fine import no_fine_constants
+from .mechanics import CSRMatrix
 
 G = 9.81
 
@@ -56,6 +58,11 @@ class VehicleOutputs:
     force_point_n: np.ndarray = field(default_factory=lambda: np.zeros(0))
     #: the air gap at every force application point [m], (n_f,)
     gap_force_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: (n_hm,) vertical magnet velocity at the GMUs [m/s]
+    zd_gmu_m_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: True: every array above is finite, as the output kernel made them (its sums); None: not
+    #: known (whoever changes an array afterwards must set None)
+    finite: bool | None = None
 
 
 class VehicleSubsystem:
@@ -115,6 +122,8 @@ class VehicleSubsystem:
         # load (or compile) the kernels now rather than in the first step (no state changes)
         zero = np.zeros(len(self.force_x_m))
         self._rhs(0.0, self.q, self.qd, self.phi, self.u_prev, zero, zero, self.u_prev)
+        rail = np.zeros(2 * mech.n_hm + (len(zero) if self.fine else 0))
+        self._outputs_at(0.0, rail, rail, rail)
         self._rk4(np.concatenate((self.q, self.qd, self.phi)), self.u_prev, zero, zero, 0.0, 0.0)
 
     # ------------------------------------------------------------------ helpers
@@ -137,6 +146,11 @@ class VehicleSubsystem:
             fine = mag.fine_constants()
             self._pole_start = mag.pole_start[:-1]
         self._C_force = mech.C_fap if C_pts is None else C_pts
+        #: the rows of the FAPs and the GMUs (z = s_des + C q) for the output kernel
+        self._point_rows = (
+            kernels.plain(CSRMatrix.from_dense(mech.C_fap)),
+            kernels.plain(CSRMatrix.from_dense(mech.C_gmu)),
+        )
         #: (2,) pole networks not converged (their forces are NaN: the run policy stops the
         #: run), most Newton iterations of one solve (fine model)
         self.newton = np.zeros(2)
@@ -185,6 +199,24 @@ class VehicleSubsystem:
             return np.zeros(self.mech.n_dof) if full else np.empty(0)
         return self.mech.solve_mass(fe)
 
+    def _outputs_at(self, t: float, w, w_x, w_t):
+        """``kernels.output`` at time t [s] for the rail (w, w_x, w_t) at the FAPs, GMUs (and
+        poles): ([q; q̇] (2 n,), all finite?, RhsOutputs tuple, PointOutputs).
+        """
+        n_hm, n, n_f = self.mech.n_hm, self.mech.n_dof, len(self.force_x_m)
+        y2 = np.concatenate((self.q, self.qd))  # fresh: q, qd of the outputs are views of it
+        rhs_out = (np.empty(n), np.empty(n_hm), np.empty(n_f), np.empty(n_f), np.empty(n_f),
+                   np.empty(n_hm))  # fmt: skip
+        e = np.empty
+        po = (e(len(w)), e(n_hm), e(n_hm), e(n_hm), e(n_hm), e(n_hm), e(n_hm), e(n_hm), e(n_hm),
+              e(n_hm))  # fmt: skip
+        i_max, model, mag, fine = self._kernel_model
+        finite = kernels.output(
+            y2, self.phi, self.u_prev, _f64(w), _f64(w_x), _f64(w_t), self.v, self._acc_ext(t),
+            i_max, model, mag, fine, self.newton, *self._point_rows, rhs_out, po,
+        )  # fmt: skip
+        return y2, finite, rhs_out, kernels.PointOutputs(*po)
+
     def _rhs(self, t, q, qd, phi, u, w_fap, wdot_fap, u_current=None):
         """(q̈, Φ̇, F, s, ṡ, i) through ``kernels.rhs``; ``i`` is the coil current for
         ``u_current`` (None: not computed).
@@ -219,9 +251,9 @@ class VehicleSubsystem:
         return qdd, phid, F, s, sd, (cur if u_current is not None else None)
 
     def _rk4(self, y, u, w0, wdot, t0, dt):
-        """``substeps`` RK4 steps of y = [q, q̇, Φ] from t0 [s] through ``kernels.rk4``, rail
-        extrapolated linearly from ``w0`` with rate ``wdot`` (the coupling's only approximation
-        here).
+        """``substeps`` RK4 steps of y = [q, q̇, Φ] (advanced in place) from t0 [s] through
+        ``kernels.rk4``, rail extrapolated linearly from ``w0`` with rate ``wdot`` (the
+        coupling's only approximation here).
         """
         acc = np.empty((0, 0))
         if (
@@ -237,9 +269,9 @@ class VehicleSubsystem:
         i_max, mech, mag, fine = self._kernel_model
         y = kernels.rk4(
             y,
-            np.array(u, float),
-            np.array(w0, float),
-            np.array(wdot, float),
+            _f64(u),
+            _f64(w0),
+            _f64(wdot),
             dt,
             self.substeps,
             acc,
@@ -264,28 +296,20 @@ class VehicleSubsystem:
         xf = self.x_front(k)
         x_fap = xf + mech.fap_x_m
         x_gmu = xf + mech.gmu_x_m
-        n_hm = mech.n_hm
+        n_hm, n, n_f = mech.n_hm, mech.n_dof, len(self.force_x_m)
         # FAPs, GMUs (and poles) in one interpolation (pointwise: the same numbers as 2-3 calls)
         x_all = (x_fap, x_gmu, xf + self.force_x_m) if self.fine else (x_fap, x_gmu)
-        w_a, wx_a, wt_a = rail.rail_at(np.concatenate(x_all))
-        w_f, wx_f, wt_f = w_a[:n_hm], wx_a[:n_hm], wt_a[:n_hm]
-        w_g, wx_g, wt_g = w_a[n_hm : 2 * n_hm], wx_a[n_hm : 2 * n_hm], wt_a[n_hm : 2 * n_hm]
-        wdot_f = wt_f + self.v * wx_f
-        w_p, wdot_p = w_f, wdot_f
+        w, w_x, w_t = rail.rail_at(np.concatenate(x_all))
+        y2, finite, rhs_out, p = self._outputs_at(t, w, w_x, w_t)
+        qdd, _phid, F_points, s_points, _sd, current = rhs_out
+        f0 = 2 * n_hm if self.fine else 0
+        self._rail_k = (w[f0 : f0 + n_f], p.wdot[f0 : f0 + n_f])
+        # one force per half magnet: the sum of its poles' (fine model); a finite sum of the
+        # sums shows them finite
+        F = F_points
         if self.fine:
-            w_p = w_a[2 * n_hm :]
-            wdot_p = wt_a[2 * n_hm :] + self.v * wx_a[2 * n_hm :]
-        self._rail_k = (w_p, wdot_p)
-        qdd, phid, F, s, sd, current = self._rhs(
-            t, self.q, self.qd, self.phi, self.u_prev, w_p, wdot_p, u_current=self.u_prev
-        )
-        F_points, s_points = F, s
-        z_fap = self.s_des + mech.C_fap @ self.q
-        if self.fine:  # the FAP's gap and one force per half magnet (the sum of its poles')
-            s = z_fap - w_f
-            sd = mech.C_fap @ self.qd - wdot_f
             F = np.add.reduceat(F_points, self._pole_start)
-        z_gmu = self.s_des + mech.C_gmu @ self.q
+            finite = finite and math.isfinite(np.add.reduce(F))
         return VehicleOutputs(
             k=k,
             t_s=t,
@@ -293,43 +317,40 @@ class VehicleSubsystem:
             speed_m_s=self.v,
             x_fap_m=x_fap,
             x_gmu_m=x_gmu,
-            z_fap_m=z_fap,
-            zd_fap_m_s=mech.C_fap @ self.qd,
-            z_gmu_m=z_gmu,
-            zdd_gmu_m_s2=mech.C_gmu @ qdd,
-            gap_fap_m=s,
-            gap_rate_fap_m_s=sd,
-            gap_gmu_m=z_gmu - w_g,
-            gap_rate_gmu_m_s=mech.C_gmu @ self.qd - (wt_g + self.v * wx_g),
+            z_fap_m=p.z_fap,
+            zd_fap_m_s=p.zd_fap,
+            z_gmu_m=p.z_gmu,
+            zdd_gmu_m_s2=p.zdd_gmu,
+            gap_fap_m=p.gap_fap,
+            gap_rate_fap_m_s=p.gap_rate_fap,
+            gap_gmu_m=p.gap_gmu,
+            gap_rate_gmu_m_s=p.gap_rate_gmu,
             current_a=current,
             force_n=F,
-            q=self.q.copy(),
-            qd=self.qd.copy(),
+            q=y2[:n],
+            qd=y2[n:],
             flux=self.phi.copy(),
             qdd=qdd,
             carbody_acc_m_s2=qdd[self._heave_dofs],
             x_force_m=xf + self.force_x_m if self.fine else x_fap,
             force_point_n=F_points,
             gap_force_m=s_points,
+            zd_gmu_m_s=p.zd_gmu,
+            finite=bool(finite) or None,
         )
 
     def advance(self, k: int, voltages: np.ndarray) -> None:
         """Integrate from t_k to t_{k+1}, the voltages stamped k (signal 7) held; after output."""
         if k != self.k or self._rail_k is None:
             raise RuntimeError(f"vehicle: advance for step {k} at step {self.k} (output first)")
-        u = np.array(voltages, dtype=float)
+        u = np.array(voltages, dtype=float)  # the caller's array may change: a copy
         w0, wdot = self._rail_k
         n = self.mech.n_dof
-        y = self._rk4(
-            np.concatenate((self.q, self.qd, self.phi)),
-            u,
-            w0,
-            wdot,
-            k * self.h,
-            self.h / self.substeps,
-        )
-        self.q, self.qd, self.phi = y[:n].copy(), y[n : 2 * n].copy(), y[2 * n :].copy()
-        self.u_prev = u.copy()
+        # a fresh y, advanced in place: the new q, q̇, Φ are views of it that nothing else holds
+        y = np.concatenate((self.q, self.qd, self.phi))
+        y = self._rk4(y, u, w0, wdot, k * self.h, self.h / self.substeps)
+        self.q, self.qd, self.phi = y[:n], y[n : 2 * n], y[2 * n :]
+        self.u_prev = u
         self._rail_k = None
         self.k += 1
 
@@ -363,3 +384,8 @@ class VehicleSubsystem:
         self.q, self.qd, self.phi, self.u_prev = new["q"], new["qd"], new["phi"], new["u_prev"]
         self._rail_k = None
         self.k = int(k)
+
+
+def _f64(a) -> np.ndarray:
+    """``a`` as a C-contiguous float64 array (itself if it is one)."""
+    return np.ascontiguousarray(a, dtype=np.float64)

@@ -28,6 +28,19 @@ class WavyRail:
         )
 
 
+#: the output kernel's kinematics and gaps at the FAPs and GMUs
+_KINEMATICS = (
+    "z_fap_m",
+    "zd_fap_m_s",
+    "gap_fap_m",
+    "gap_rate_fap_m_s",
+    "z_gmu_m",
+    "zd_gmu_m_s",
+    "zdd_gmu_m_s2",
+    "gap_rate_gmu_m_s",
+)
+
+
 @pytest.fixture(scope="module")
 def parts():
     mech = VehicleMechanics.from_params()
@@ -51,7 +64,7 @@ def test_compiled_step_equals_numpy_path(parts, substeps, i_max):
     rng = np.random.default_rng(5)
     u_eq = subs[True].u_eq
     i_range = [np.inf, -np.inf]
-    worst = {"q": 0.0, "qd": 0.0, "phi": 0.0, "gap": 0.0, "force": 0.0, "current": 0.0}
+    worst = dict.fromkeys(("q", "qd", "phi", "gap", "force", "current") + _KINEMATICS, 0.0)
     scale = {}
     for k in range(60):
         u = u_eq + 900.0 * np.sign(
@@ -73,6 +86,8 @@ def test_compiled_step_equals_numpy_path(parts, substeps, i_max):
             "force": (outs[True].force_n, outs[False].force_n),
             "current": (outs[True].current_a, outs[False].current_a),
         }
+        for f in _KINEMATICS:
+            pairs[f] = (getattr(outs[True], f), getattr(outs[False], f))
         for key, (x, y) in pairs.items():
             scale[key] = max(scale.get(key, 0.0), np.abs(y).max())
             worst[key] = max(worst[key], np.abs(x - y).max())
@@ -155,3 +170,20 @@ def test_set_state_checks_shapes(parts):
         with pytest.raises(ValueError, match=name):
             sub.set_state(5, **bad)
     assert sub.k == 0
+
+
+def test_outputs_say_finite_only_when_every_array_is(parts):
+    """The output kernel's finite flag: True for a finite step, unknown (None) once the state
+    holds a NaN, and the arrays then show it (the run policy checks them).
+    """
+    mech, mag = parts
+    sub = VehicleSubsystem(mech, mag, 100.0, 1e-3)
+    vo = sub.output(0, WavyRail(0.0))
+    assert vo.finite is True
+    assert all(np.isfinite(getattr(vo, f)).all() for f in _KINEMATICS)
+    sub.set_state(
+        0, sub.q, sub.qd, np.where(np.arange(mech.n_hm) == 3, np.nan, sub.phi), sub.u_prev
+    )
+    bad = sub.output(0, WavyRail(0.0))
+    assert bad.finite is None
+    assert not np.isfinite(bad.force_n[3]) and not np.isfinite(bad.flux[3])

@@ -2,14 +2,16 @@
 
 The package integrates mechanics + magnets with compiled loops only.  Here the same equations
 are written with numpy arrays: the magnet model fused in one pass (:func:`evaluate`), the
-chopper's current limit (:func:`chopper`), and a :class:`NumpyVehicle` whose right-hand side and
-RK4 step are numpy, so that a test can run it next to :class:`VehicleSubsystem` and compare.
+chopper's current limit (:func:`chopper`), and a :class:`NumpyVehicle` whose right-hand side,
+RK4 step and outputs are numpy, so that a test can run it next to :class:`VehicleSubsystem` and
+compare.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from maglev_vehicle import kernels
 from maglev_vehicle.magnet import MU0, MagnetModel
 from maglev_vehicle.subsystem import VehicleSubsystem
 
@@ -77,7 +79,9 @@ def chopper(
 
 
 class NumpyVehicle(VehicleSubsystem):
-    """:class:`VehicleSubsystem` with its two kernel call sites (right-hand side, RK4) in numpy."""
+    """:class:`VehicleSubsystem` with its kernel call sites (right-hand side, RK4, outputs) in
+    numpy.
+    """
 
     def _rhs(self, t, q, qd, phi, u, w_fap, wdot_fap, u_current=None):
         mech = self.mech
@@ -89,6 +93,32 @@ class NumpyVehicle(VehicleSubsystem):
         if acc.size:
             qdd = qdd + acc
         return qdd, phid, F, s, sd, i
+
+    def _outputs_at(self, t, w, w_x, w_t):
+        """``kernels.output`` in numpy: the right-hand side at the FAPs, the FAPs' and GMUs'
+        kinematics and gaps as matrix products (coarse model).
+        """
+        mech, n_hm = self.mech, self.mech.n_hm
+        wdot = w_t + self.v * w_x
+        fap, gmu = slice(0, n_hm), slice(n_hm, 2 * n_hm)
+        rhs_out = self._rhs(
+            t, self.q, self.qd, self.phi, self.u_prev, w[fap], wdot[fap], u_current=self.u_prev
+        )
+        z_fap, zd_fap = self.s_des + mech.C_fap @ self.q, mech.C_fap @ self.qd
+        z_gmu, zd_gmu = self.s_des + mech.C_gmu @ self.q, mech.C_gmu @ self.qd
+        points = kernels.PointOutputs(
+            wdot,
+            z_fap,
+            zd_fap,
+            z_fap - w[fap],
+            zd_fap - wdot[fap],
+            z_gmu,
+            zd_gmu,
+            mech.C_gmu @ rhs_out[0],
+            z_gmu - w[gmu],
+            zd_gmu - wdot[gmu],
+        )
+        return np.concatenate((self.q, self.qd)), None, rhs_out, points
 
     def _stacked(self, t, y, u, w_fap, wdot_fap):
         """d/dt of the stacked state ``y = [q, q̇, Φ]``."""
