@@ -294,3 +294,22 @@ def test_the_launcher_the_nodes_and_a_run_with_its_summary_do_not_import_scipy_s
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr
     assert p.stdout.split()[-2:] == ["True", "False"]
+
+
+def test_a_direct_run_imports_neither_the_launcher_nor_the_middleware(tmp_path):
+    """``maglev run --mode direct`` (no bus, no bag) loads no launcher, no Zenoh, no recorder
+    and no ROS 2 type store: ~0.15 s of its start-up, measured.
+    """
+    code = (
+        "import sys\n"
+        "from maglev_app.cli.main import main\n"
+        "rc = main(['run', '--mode', 'direct', '--duration-s', '0.02', '--quiet',\n"
+        f"           '--out', {str(tmp_path)!r}])\n"
+        "bad = ['maglev_app.launch', 'zenoh', 'maglev_runtime.recording.recorder',\n"
+        "       'maglev_runtime.bus.zenoh_backend', 'rosbags.typesys.stores.ros2_jazzy']\n"
+        "print(rc, [m for m in bad if m in sys.modules])\n"
+    )
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.splitlines()[-1] == "0 []", p.stdout
+    assert (tmp_path / "summary.json").is_file()

@@ -13,7 +13,14 @@ from typing import Any
 import numpy as np
 from rosbags.typesys import Stores, get_typestore
 
-TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+
+@lru_cache(maxsize=1)
+def typestore():
+    """The ROS 2 Jazzy type store of rosbags, built at first use: building it costs ~70 ms, which a
+    run that never touches a message (``maglev run --mode direct``) does not pay.
+    """
+    return get_typestore(Stores.ROS2_JAZZY)
+
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
 CLOCK = "rosgraph_msgs/msg/Clock"
@@ -23,28 +30,28 @@ MARKER_ARRAY = "visualization_msgs/msg/MarkerArray"
 
 def msg_class(msg_type: str):
     """The rosbags dataclass of a ROS 2 type name like ``sensor_msgs/msg/JointState``."""
-    return TYPESTORE.types[msg_type]
+    return typestore().types[msg_type]
 
 
 def serialize(msg: Any, msg_type: str) -> bytes:
     """CDR (XCDR1, little endian, with the 4-byte encapsulation header)."""
-    return bytes(TYPESTORE.serialize_cdr(msg, msg_type))
+    return bytes(typestore().serialize_cdr(msg, msg_type))
 
 
 def deserialize(data: bytes, msg_type: str) -> Any:
-    return TYPESTORE.deserialize_cdr(data, msg_type)
+    return typestore().deserialize_cdr(data, msg_type)
 
 
 @lru_cache(maxsize=None)
 def rihs01(msg_type: str) -> str:
     """RIHS01 type hash, e.g. ``RIHS01_692f...`` for rosgraph_msgs/msg/Clock."""
-    return TYPESTORE.hash_rihs01(msg_type)
+    return typestore().hash_rihs01(msg_type)
 
 
 @lru_cache(maxsize=None)
 def msgdef(msg_type: str) -> str:
     """The ``ros2msg`` schema text (root .msg, then its dependencies) for MCAP."""
-    text, _ = TYPESTORE.generate_msgdef(msg_type, ros_version=2)
+    text, _ = typestore().generate_msgdef(msg_type, ros_version=2)
     return text
 
 

@@ -51,6 +51,8 @@ from typing import Any
 
 import yaml
 
+_SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
 FORMAT = "maglev_vehicle_topology/1"
 MAGNET_KINDS = ("standard", "bow")
 VEHICLES_DIR = Path(__file__).resolve().parent / "config" / "vehicles"
@@ -245,7 +247,8 @@ def load_topology(path_or_name: str | Path = "tr08_3sections") -> VehicleTopolog
 def _read_raw(path: Path, chain: tuple[str, ...]) -> dict:
     """Parsed file; ``extends: <file>`` takes every top-level key not given here from that file."""
     try:
-        raw = yaml.safe_load(path.read_text())
+        # libyaml where PyYAML has it: the same document, ~10x faster (~30 ms of a run's start)
+        raw = yaml.load(path.read_text(), Loader=_SAFE_LOADER)  # noqa: S506 (a SafeLoader)
     except yaml.YAMLError as exc:
         raise ValueError(f"{path}: not valid YAML: {exc}") from None
     if not isinstance(raw, dict):

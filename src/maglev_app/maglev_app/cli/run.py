@@ -18,19 +18,21 @@ import json
 import signal
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from maglev_app import launch
 from maglev_app.fork_start import START_METHODS
-from maglev_app.layout import parse_layout
-from maglev_app.recorded_direct import Interrupted, RecordingFailed, run_direct_recorded
-from maglev_app.results import summary_from_mcap
 from maglev_cosim import bringup
 from maglev_cosim.scenario import Scenario
 from maglev_cosim.scheduler import make_summary, run_single
 from maglev_nodes.record_plan import RecordPlan, record_plan
-from maglev_runtime.bus.router import load_config_file, parse_tcp_endpoint
+
+if TYPE_CHECKING:
+    from maglev_app.launch import LaunchResult
+
+# The launcher, the recorder and the middleware are imported where a mode needs them: a direct
+# run does without them (~0.1 s of imports, a tenth of its start-up).
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -246,6 +248,8 @@ def validate_options(args: argparse.Namespace, shape: bringup.RunShape) -> Recor
     _number_option("--discovery-timeout-s", args.discovery_timeout_s, 0.0, 86400.0)
     _number_option("--stall-timeout-s", args.stall_timeout_s, 0.0, 86400.0)
     if args.zenoh_config is not None:
+        from maglev_runtime.bus.router import load_config_file
+
         load_config_file(args.zenoh_config)
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         raise ValueError(f"option --domain-id = {args.domain_id} is out of range [0, 232]")
@@ -326,6 +330,9 @@ def run_direct_bag(
     """``--mode direct --record``: the direct run's summary and series (as without
     ``--record``) and ``out/run.mcap``; an interrupted run's summary is the bag's.
     """
+    from maglev_app.recorded_direct import Interrupted, RecordingFailed, run_direct_recorded
+    from maglev_app.results import summary_from_mcap
+
     mcap = out / "run.mcap"
     try:
         res = run_direct_recorded(
@@ -355,7 +362,10 @@ def run_bus(
     interrupted,
     plan: RecordPlan,
     shape: bringup.RunShape,
-) -> tuple[dict, launch.LaunchResult]:
+) -> tuple[dict, LaunchResult]:
+    from maglev_app import launch
+    from maglev_app.results import summary_from_mcap
+
     if sc.mode == "single":
         res = launch.run_single_nodes(
             sc,
@@ -423,6 +433,8 @@ def _check_processes_options(args: argparse.Namespace, mode: str) -> None:
             "sim clock's child process writes the bag)"
         )
     if mode == "processes":
+        from maglev_runtime.bus.router import parse_tcp_endpoint
+
         parse_tcp_endpoint(args.zenoh_router)
 
 
@@ -447,6 +459,8 @@ def main(args: argparse.Namespace) -> int:
     bringup.control_delay_samples(models)
     plan = validate_options(args, models.shape)
     if mode == "processes":
+        from maglev_app.layout import parse_layout
+
         parse_layout(args.layout, models.shape, tuple(args.external))
     out = Path(args.out)
     _check_out(out, args.overwrite)

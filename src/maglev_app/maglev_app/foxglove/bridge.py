@@ -52,7 +52,7 @@ from maglev_app.foxglove.scene import (
 from maglev_app.foxglove.scene_msgs import SCENE_TOPIC, SceneUpdateChannel, scene_update
 from maglev_app.foxglove.sources import SceneModel
 from maglev_guideway.state import GuidewayState
-from maglev_interfaces.msgs import TYPESTORE, msgdef
+from maglev_interfaces.msgs import msgdef, typestore
 from maglev_runtime.bus.base import Bus
 from maglev_runtime.bus.router import DEFAULT_ROUTER
 from maglev_runtime.bus.zenoh_backend import ZenohBus
@@ -328,7 +328,7 @@ class FoxgloveBridge:
         for topic in g.topics():
             pubs = g.publishers(topic)
             types = sorted({e.msg_type for e in pubs})
-            if not pubs or len(types) != 1 or types[0] not in TYPESTORE.types:
+            if not pubs or len(types) != 1 or types[0] not in typestore().types:
                 continue
             msg_type = types[0]
             known = self._types.get(topic)

@@ -13,7 +13,7 @@ import struct
 from functools import lru_cache
 from typing import Any, Iterable
 
-from maglev_interfaces.msgs import TYPESTORE
+from maglev_interfaces.msgs import typestore
 from maglev_runtime.bus.base import Bus, QoS
 from maglev_runtime.recording.mcap_writer import RunWriter, default_qos
 
@@ -25,7 +25,7 @@ _BE = struct.Struct(">iI")
 @lru_cache(maxsize=None)
 def is_stamped_first(msg_type: str) -> bool:
     """True when the type's first field is a Header or a Time (so the stamp leads the CDR)."""
-    fields = TYPESTORE.fielddefs[msg_type][1]
+    fields = typestore().fielddefs[msg_type][1]
     if not fields:
         return False
     _name, (kind, ref) = fields[0]
@@ -126,7 +126,7 @@ class Recorder:
                 pubs
                 and topic not in self._subs
                 and len(types) == 1
-                and types[0] in TYPESTORE.types
+                and types[0] in typestore().types
             ):
                 self.subscribe(topic, types[0], pubs[0].qos)
                 n += 1
