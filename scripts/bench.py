@@ -1582,10 +1582,11 @@ def _limits(r: dict) -> list[str]:
                 if fork and exe
                 else ""
             )
-            + "). What is left is mostly the `maglev` process's own imports (~0.8 s: numba, "
-            "scipy.linalg, zenoh, the rosbags type stores; no process imports scipy.signal any "
-            "more), numba loading the cached kernels, and each process building its models; the "
-            "forked processes no longer import or load kernels."
+            + "). What is left is mostly the `maglev` process's own imports (~0.6 s: numba, "
+            "scipy.linalg, numpy; a direct run imports no launcher, Zenoh or ROS 2 type store, "
+            "and no process imports scipy.signal), numba loading the cached kernels (~0.3 s), "
+            "and each process building its models; the forked processes inherit the imports, "
+            "the kernels and the type store from the launcher."
         )
     tl = r.get("scaling_track_length", [])
     if len(tl) == 2 and all("peak_rss_mb" in c for c in tl):

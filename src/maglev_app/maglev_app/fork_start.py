@@ -99,6 +99,9 @@ def preload(modules: Sequence[str], scenario=None) -> str | None:
     """
     for m in modules:
         importlib.import_module(m)
+    from maglev_interfaces.msgs import typestore
+
+    typestore()  # built at first use (~0.08 s): once here, not in every child
     error = None
     if scenario is not None:  # its record (no ``source``) is what the nodes read back
         error = _warm(json.dumps(scenario.record(), sort_keys=True, default=str))

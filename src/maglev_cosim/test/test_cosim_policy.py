@@ -57,6 +57,20 @@ def test_safe_step_passes():
     assert m.first_unsafe is None
 
 
+@pytest.mark.parametrize(
+    "gaps,cause",
+    [
+        ([0.01, 0.01, 0.021, 0.01], r"gap 21\.00 mm above the safe window"),
+        ([0.01, 0.0004, 0.01, 0.01], r"contact at half magnet s0_m00_h1"),
+    ],
+)
+def test_a_step_known_finite_is_still_checked_against_the_window_and_contact(gaps, cause):
+    """The vehicle's ``finite`` flag spares the finiteness check only: gaps are checked."""
+    with pytest.raises(PhysicalFailure, match=cause):
+        _monitor().check(_outputs(gaps, finite=True))
+    _monitor().check(_outputs([0.01] * N, finite=True))
+
+
 def test_window_stops_the_run_naming_half_magnet_where_and_when():
     with pytest.raises(
         PhysicalFailure,

@@ -131,7 +131,8 @@ def test_rail_ahead_behind_and_consistency(beam):
         assert np.allclose(w, nod[s, :, 0], atol=1e-15)
         assert np.allclose(-wx[:-1], nod[s, :-1, 1], rtol=1e-9, atol=1e-15)
     ns = gw.nodal_state()
-    assert ns.shape == (4, beam.n_nodes, 4) and np.array_equal(ns[..., :2], nod)
+    assert ns.shape == (4, beam.n_nodes, 4)
+    np.testing.assert_allclose(ns[..., :2], nod, rtol=1e-15, atol=1e-20)
     xs = gw.beam_ids[0] * L + np.array([0.1, 0.37, 0.8]) * L
     wt_nodes = beam.interpolate(ns[0, :, 2:], xs - gw.beam_ids[0] * L)[0]
     assert np.allclose(wt_nodes, rail(gw, xs)[2], rtol=1e-12)

@@ -241,7 +241,8 @@ def rhs(y2, phi, u, w_fap, wdot_fap, acc_ext, u_current, i_max, mech, mag, fine,
 
 @njit(cache=True)
 def rk4(y, u, w0, wdot, dt, substeps, acc_ext, i_max, mech, mag, fine, diag):  # noqa: C901 - one compiled loop nest: a call per iteration costs time (measured)
-    """``substeps`` RK4 steps of the stacked state y = [q, q', Phi] (returns the new y).
+    """``substeps`` RK4 steps of the stacked state y = [q, q', Phi], written in place (and
+    returned).
 
     The rail at the FAPs moves linearly from ``w0`` with rate ``wdot`` (the coupling's
     extrapolation).  ``acc_ext`` is (3 * substeps, n) external accelerations at the stage times
@@ -340,8 +341,8 @@ def output(
     voltages ``u``.  Writes ``rhs_out`` (:class:`RhsOutputs`) and ``out``
     (:class:`PointOutputs`).
 
-    Returns True if the state and every output is finite: a finite sum of them (else some
-    value may still be finite but large; the caller checks the elements).
+    Returns True if the state and every array written is finite (their sum is); False: some
+    value is not, or the sum overflowed, and the caller checks the elements.
     """
     ro = RhsOutputs(*rhs_out)
     po = PointOutputs(*out)
@@ -357,7 +358,10 @@ def output(
             po.gap_rate_fap)  # fmt: skip
     _points(g, y2, ro.qdd, s_des, w[n_hm:], po.wdot[n_hm:], po.z_gmu, po.zd_gmu, po.zdd_gmu,
             po.gap_gmu, po.gap_rate_gmu)  # fmt: skip
-    total = _sum(y2) + _sum(phi) + _sum(ro.qdd) + _sum(ro.F) + _sum(ro.cur)
-    for a in (po.gap_fap, po.gap_rate_fap, po.z_gmu, po.zdd_gmu, po.gap_gmu, po.gap_rate_gmu):
+    total = _sum(y2) + _sum(phi) + _sum(ro.qdd) + _sum(ro.F) + _sum(ro.s) + _sum(ro.sd)
+    total += _sum(ro.cur) + _sum(po.wdot)
+    for a in (po.z_fap, po.zd_fap, po.gap_fap, po.gap_rate_fap, po.z_gmu, po.zd_gmu):
+        total += _sum(a)
+    for a in (po.zdd_gmu, po.gap_gmu, po.gap_rate_gmu):
         total += _sum(a)
     return np.isfinite(total)

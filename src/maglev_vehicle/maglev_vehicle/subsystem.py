@@ -60,8 +60,9 @@ class VehicleOutputs:
     gap_force_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
     #: (n_hm,) vertical magnet velocity at the GMUs [m/s]
     zd_gmu_m_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    #: True: every array above is finite, as the output kernel made them (its sums); None: not
-    #: known (whoever changes an array afterwards must set None)
+    #: True: q, qd, flux and every array the output kernel wrote (all the arrays above but the
+    #: positions x_*) are finite, as it made them; None: not known (whoever changes an array
+    #: afterwards must set None)
     finite: bool | None = None
 
 

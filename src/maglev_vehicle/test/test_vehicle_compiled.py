@@ -187,3 +187,35 @@ def test_outputs_say_finite_only_when_every_array_is(parts):
     bad = sub.output(0, WavyRail(0.0))
     assert bad.finite is None
     assert not np.isfinite(bad.force_n[3]) and not np.isfinite(bad.flux[3])
+
+
+def test_fine_model_outputs_are_those_of_the_fap_gmu_and_pole_rows(parts):
+    """With the forces at the poles (fine model) the output kernel reads the rail of the poles
+    (after the FAPs' and GMUs') for the forces and that of the FAPs and GMUs for their gaps:
+    every gap and rate = its rows' z - w of the moving train, to round-off, on a wavy rail.
+    """
+    from maglev_vehicle.magnet_fine import FineMagnetModel
+    from maglev_vehicle.magnet_params import MagnetParams
+
+    mech, _ = parts
+    f = FineMagnetModel(MagnetParams.from_yaml(), mech.half_magnet_kind)
+    v = 100.0
+    sub = VehicleSubsystem(mech, f, v, 1e-3, initial_gap_offset_m=1e-3, current_max_a=70.0)
+    rng = np.random.default_rng(2)
+    for k in range(20):
+        rail = WavyRail(k * 1e-3)
+        vo = sub.output(k, rail)
+        sub.advance(k, sub.u_eq + 200.0 * rng.uniform(-1, 1, mech.n_hm))
+    q, qd = vo.q, vo.qd
+    C_pole = mech.point_rows(f.pole_owner, f.pole_offset_m)
+    for C, x, gap, rate in (
+        (mech.C_fap, vo.x_fap_m, vo.gap_fap_m, vo.gap_rate_fap_m_s),
+        (mech.C_gmu, vo.x_gmu_m, vo.gap_gmu_m, vo.gap_rate_gmu_m_s),
+        (C_pole, vo.x_force_m, vo.gap_force_m, None),
+    ):
+        w, wx, wt = rail.rail_at(x)
+        np.testing.assert_allclose(gap, mech.s_des_m + C @ q - w, rtol=0, atol=1e-15)
+        if rate is not None:
+            np.testing.assert_allclose(rate, C @ qd - (wt + v * wx), rtol=0, atol=1e-13)
+    np.testing.assert_allclose(vo.force_n, np.add.reduceat(vo.force_point_n, f.pole_start[:-1]))
+    assert vo.finite is True and np.abs(q).max() > 1e-4

@@ -23,9 +23,16 @@ import sys
 
 def _warm() -> None:
     """Import what every run needs and load the compiled kernels (numba cache) once."""
-    from maglev_app.cli import run as _run  # noqa: F401  (`maglev run` and what it imports)
+    # `maglev run` and what its modes import where they need it (the launcher, the recorder)
+    from maglev_app import launch as _launch  # noqa: F401
+    from maglev_app import recorded_direct as _recorded  # noqa: F401
+    from maglev_app import results as _results  # noqa: F401
+    from maglev_app.cli import run as _run  # noqa: F401
     from maglev_cosim.scenario import Scenario
     from maglev_cosim.scheduler import run_single
+    from maglev_interfaces.msgs import typestore
+
+    typestore()
 
     run_single(Scenario(speed_kmh=100.0, duration_s=0.002), keep_series=False)
 
