@@ -122,6 +122,11 @@ def test_a_hung_controller_is_named_by_the_input_its_relay_waited_for(tmp_path, 
     assert summ["error"].endswith(
         f"; vehicle_node waited for /control/group1/voltage at step {k}"
     ), summ["error"]
+    # summary.json says it per node too
+    assert summ["nodes"]["vehicle_node"]["waiting_for"] == {
+        "step": k,
+        "topics": ["/control/group1/voltage"],
+    }, summ["nodes"]["vehicle_node"]
 
 
 @pytest.mark.parametrize("mode,sig", [("processes", signal.SIGTERM), ("single", signal.SIGINT)])

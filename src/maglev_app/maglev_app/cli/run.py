@@ -408,11 +408,23 @@ def run_bus(
     summ["error"] = res.error
     if res.status != "completed":
         summ["stable"] = False
+    if res.status != "completed":  # what each node still waited for when it stopped
+        _add_waiting_for(summ, res.counters)
     if res.processes:
         summ["exit_codes"] = res.processes
     if res.layout is not None:
         summ["layout"] = res.layout
     return summ, res
+
+
+def _add_waiting_for(summ: dict, counters: dict[str, dict]) -> None:
+    """``summ["nodes"][node]["waiting_for"]``: the step and the input topics each node had not
+    received when it stopped (its exit line; none for a node that had all it needed).
+    """
+    for node, c in sorted(counters.items()):
+        w = c.get("waiting_for")
+        if isinstance(w, dict):
+            summ.setdefault("nodes", {}).setdefault(node, {})["waiting_for"] = w
 
 
 def _check_processes_options(args: argparse.Namespace, mode: str) -> None:
