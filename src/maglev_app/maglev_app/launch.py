@@ -226,26 +226,21 @@ def _read_counters(log: Path) -> dict[str, dict]:
     return out
 
 
-def _stall_detail(err: str | None, counters: dict[str, dict]) -> str | None:
-    """A stall's error with what the nodes at the earliest step still waited for at their exit
-    (a relaying node's missing input names the relayed node that did not deliver), e.g.
-    ``…; vehicle_node waited for /control/group1/voltage at step 812``; nodes a step further
-    wait for that step's inputs, which is no news.
+def _stall_detail(err: str | None, step: int | None, counters: dict[str, dict]) -> str | None:
+    """A stall's error (the clock's ``stalled_step``: ``step``, else None) with what the nodes
+    still waited for at that step at their exit (a relaying node's missing input names the
+    relayed node that did not deliver), e.g. ``…; vehicle_node waited for
+    /control/group1/voltage at step 812``; nodes a step further wait for that step's inputs,
+    which is no news.
     """
-    waits = {
-        node: c["waiting_for"]
-        for node, c in counters.items()
-        if isinstance(c.get("waiting_for"), dict)
-    }
-    if not err or "stalled at step" not in err or not waits:
+    if not err or step is None:
         return err
-    first = min(w["step"] for w in waits.values())
     told = [
-        f"{node} waited for {', '.join(w['topics'])} at step {first}"
-        for node, w in sorted(waits.items())
-        if w["step"] == first
+        f"{node} waited for {', '.join(w['topics'])} at step {step}"
+        for node, c in sorted(counters.items())
+        if isinstance(w := c.get("waiting_for"), dict) and w.get("step") == step
     ]
-    return f"{err}; {'; '.join(told)}"
+    return f"{err}; {'; '.join(told)}" if told else err
 
 
 class _Processes:
@@ -453,7 +448,7 @@ def _processes_result(
     }
     return LaunchResult(
         status,
-        _stall_detail(err, counters),
+        _stall_detail(err, res.get("stalled_step"), counters),
         int(res.get("completed_steps", 0)),
         shape.n_steps,
         shape.h_s,

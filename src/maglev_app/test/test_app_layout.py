@@ -229,8 +229,8 @@ def test_the_launcher_starts_the_relayed_processes_and_their_relay_with_their_fl
 
 def test_a_stall_s_error_names_what_the_earliest_nodes_waited_for(tmp_path):
     """The nodes' exit lines say what they waited for; a stall's error adds those of the
-    stalled step (a relaying vehicle's missing voltage names the hung controller), and leaves
-    other errors alone.
+    stalled step (the clock's ``stalled_step``; a relaying vehicle's missing voltage names the
+    hung controller), and leaves other errors alone.
     """
     import json
 
@@ -249,8 +249,11 @@ def test_a_stall_s_error_names_what_the_earliest_nodes_waited_for(tmp_path):
     assert counters["vehicle_node"] == {"steps": 812, "waiting_for": wait}
     counters["controller_node_0"]["waiting_for"] = {"step": 813, "topics": ["/vehicle/x"]}
     err = "node(s) vehicle_node, controller_node_1 stalled at step 812 (t = 0.8120 s): ..."
-    assert _stall_detail(err, counters) == (
+    assert _stall_detail(err, 812, counters) == (
         err + "; vehicle_node waited for /control/group1/voltage at step 812"
     )
-    assert _stall_detail("node controller_node_1 failed at step 3", counters).endswith("step 3")
-    assert _stall_detail(err, {"vehicle_node": {"steps": 812}}) == err
+    # not a stall (the clock's result has no stalled_step): the error as it is
+    assert _stall_detail("node controller_node_1 failed at step 3", None, counters).endswith(
+        "step 3"
+    )
+    assert _stall_detail(err, 812, {"vehicle_node": {"steps": 812}}) == err

@@ -51,6 +51,14 @@ class RunFailed(RuntimeError):
     """The run failed: ``args`` = (message, failed node or None)."""
 
 
+class Stalled(RunFailed):
+    """No acknowledgement of step ``step`` within the stall timeout (``args`` as RunFailed)."""
+
+    def __init__(self, message: str, node: str | None, step: int) -> None:
+        super().__init__(message, node)
+        self.step = int(step)
+
+
 @dataclass
 class ClockResult:
     """Outcome of a run as the clock saw it (also the JSON of the final stop command)."""
@@ -72,6 +80,8 @@ class ClockResult:
     record_s: float = 0.0
     #: a real-time run's deadline report (:class:`Deadlines`), None otherwise
     realtime: dict | None = None
+    #: the step no acknowledgement came for, when the run failed by a stall (else None)
+    stalled_step: int | None = None
 
     @property
     def ok(self) -> bool:
@@ -92,6 +102,7 @@ class ClockResult:
             "last_done": dict(self.per_node_last_step),
             "stopped_unix_ns": self.stopped_unix_ns,
             "realtime": self.realtime,
+            "stalled_step": self.stalled_step,
         }
 
 
@@ -329,7 +340,10 @@ class SimClock:
             self._end(INTERRUPTED, str(exc))
         except RunFailed as exc:
             self._end(
-                FAILED, str(exc.args[0]), failed_node=exc.args[1] if len(exc.args) > 1 else None
+                FAILED,
+                str(exc.args[0]),
+                failed_node=exc.args[1] if len(exc.args) > 1 else None,
+                stalled_step=exc.step if isinstance(exc, Stalled) else None,
             )
         return True
 
@@ -370,11 +384,12 @@ class SimClock:
             unread = (
                 f" (an unreadable feed message: {self.feed_problem})" if self.feed_problem else ""
             )
-            raise RunFailed(
+            raise Stalled(
                 f"node(s) {', '.join(stalled)} stalled at step {k} "
                 f"(t = {k * self.h_ns / 1e9:.4f} s): no acknowledgement for "
                 f"{self.stall_timeout_s:g} s{unread}",
                 stalled[0] if stalled else None,
+                k,
             )
         if self.completed >= self._target:
             if self.deadlines is not None and self.deadlines.due(now) < self._target + 1:
@@ -475,6 +490,7 @@ class SimClock:
         error: str | None,
         cause: str | None = None,
         failed_node: str | None = None,
+        stalled_step: int | None = None,
     ) -> None:
         """The run is over: the result, the stop to every node, then drain."""
         started = self.state != DISCOVERING
@@ -494,6 +510,7 @@ class SimClock:
             cpu,
             self.recorder.write_s if self.recorder is not None else 0.0,
             self.deadlines.report(self.completed + 1, wall) if self.deadlines else None,
+            stalled_step,
         )
         self._control.publish(
             control_msg(cmd="stop", **{"from": self.name}, **self.result.as_dict())

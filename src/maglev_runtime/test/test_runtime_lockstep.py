@@ -152,12 +152,17 @@ def test_clock_reports_a_stalled_node_with_its_step():
         and "no acknowledgement for 0.3 s" in res.error
     )
     assert sink.ls.stop_cmd is not None and sink.ls.stop_cmd["status"] == "failed"
+    # the stalled step as a field too (clock_result.json, the stop record): the launcher adds
+    # what the nodes of that step waited for
+    assert res.stalled_step == 0 and res.as_dict()["stalled_step"] == 0
+    assert sink.ls.stop_cmd["stalled_step"] == 0
 
 
 def test_clock_discovery_timeout_names_the_missing_node():
     bus = InprocBus()
     sink = Sink(bus)
     res = _clock(bus, [sink], expected=["sink", "ghost_node"], discovery_timeout_s=0.2)
+    assert res.stalled_step is None  # a failure, not a stall
     assert res.status == "failed" and "missing node(s) ghost_node" in res.error
 
 
