@@ -114,7 +114,7 @@ class BlockSolutions(NamedTuple):
         )
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _chol_solve(S, r):  # noqa: C901 - one compiled loop nest: a call per iteration costs time (measured)
     """Solve S x = r for SPD ``S`` (m, m); returns (j, x): j = -1, or the first tiny pivot."""
     m = S.shape[0]
@@ -148,7 +148,7 @@ def _chol_solve(S, r):  # noqa: C901 - one compiled loop nest: a call per iterat
     return -1, x
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def solve_block(blk, up, dn, tries):  # noqa: C901 - one compiled loop nest: a call per iteration costs time (measured)
     """Active-set solve of one block.
 
@@ -203,7 +203,7 @@ def solve_block(blk, up, dn, tries):  # noqa: C901 - one compiled loop nest: a c
     return False, V_star, y
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _guess_violated_rows(z, lo, hi, up, dn):
     """Set ``up``/``dn`` to the rows V* violates (beyond PRIMAL_TOL); returns their count."""
     m = 0
@@ -216,7 +216,7 @@ def _guess_violated_rows(z, lo, hi, up, dn):
     return m
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _move_one_row(G, z, lo, hi, up, dn, W, yW):  # noqa: C901 - one compiled loop nest: a call per iteration costs time (measured)
     """The KKT test of the working set's point; False if it passes, else one row moved and True.
 
@@ -289,7 +289,7 @@ def compile_sample_now(
                 np.empty(n))  # fmt: skip
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def sample_step(
     s_meas, a_meas, i_meas, x_prior, obs, op, maps, delay, x_filt, smp, qps, tries, prev, V, new,
     pred, x_pred, u,
@@ -302,7 +302,7 @@ def sample_step(
     return solve_sample(qps, smp, tries, prev, V, new, op, pred, x_filt, delay, x_pred, u)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def solve_sample(qps, sample, tries, prev, V, new, op, pred, x_filt, delay, x_pred, u):
     """The QP part and the end of one controller sample in one call (``qp_mode`` 'auto'):
     V = V*, the blocks V* violates by :func:`solve_blocks`, and, if every block is then solved,
@@ -342,7 +342,7 @@ def solve_sample(qps, sample, tries, prev, V, new, op, pred, x_filt, delay, x_pr
     return n_todo, n_cert, True
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def solve_blocks(todo, qps, sample, tries, prev, V, new):
     """:func:`solve_block` for the blocks ``todo`` of a group, in one call; returns how many were
     certified.

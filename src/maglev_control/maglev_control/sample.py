@@ -151,7 +151,7 @@ class Sample(NamedTuple):
         )
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def step_pre(s_meas, a_meas, i_meas, x_pred, obs, op, maps, delay, x_filt, out):
     """Observer correction, target, delay prediction, LQR sequence and constraint bounds.
 
@@ -171,7 +171,7 @@ def step_pre(s_meas, a_meas, i_meas, x_pred, obs, op, maps, delay, x_filt, out):
     _bounds(x_filt, r, op, maps, out)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _correct_and_target(s_meas, a_meas, i_meas, x_pred, obs, op, maps, x_filt, out):
     """Per half magnet j: x_filt = x_pred + L (y - C x_pred) and the target for d = x_filt[j, 3]
     (e0 = x - x_s and u_s into ``out``).
@@ -201,7 +201,7 @@ def _correct_and_target(s_meas, a_meas, i_meas, x_pred, obs, op, maps, x_filt, o
         u_s[j] = T_0[j, 3] + T_d[j, 3] * d
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _predict_and_map(op, maps, delay, out, r):
     """Per half magnet j: with a delay (D > 0) e0 <- A^D e0 + sum_t G_q[t] (q_t - u0 - u_s), the
     deviation D samples ahead over the queued voltages; then r[j] = W e0 (V*, free and forced
@@ -229,7 +229,7 @@ def _predict_and_map(op, maps, delay, out, r):
             r[j, a] = v
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _bounds(x_filt, r, op, maps, out):
     """Per half magnet j: V* = r[j, :N], the bounds lo <= A V <= hi (absolute bounds minus the
     rows' offsets), z = A V* and whether V* is feasible, into ``out``.
@@ -263,7 +263,7 @@ def _bounds(x_filt, r, op, maps, out):
         out.feasible[j] = ok
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def step_post(V0, u_s, op, pred, x_filt, delay, x_pred, u):
     """Computed voltage u = clip(u0 + u_s + V_0) and the observer's time update
     x- = Aa x + Ba (u_a - u0), u_a the voltage applied over the coming sample.

@@ -453,7 +453,7 @@ def _force_array(F, shape: tuple) -> np.ndarray:
     return np.array(F if F.shape == shape else np.broadcast_to(F, shape))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _ring_coords(x, ring):
     """(slot, element, xi) of a global position on the :class:`RingGeometry` ``ring``, or slot -1
     if it is not finite or not on a ring beam.
@@ -476,7 +476,7 @@ def _ring_coords(x, ring):
     return ring.slot_by_offset[off], e, sx - e
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _nodal_loads_kernel(x, F, ring, out):
     """Equivalent nodal [F_z, M_y] of point forces per ring slot, eq. (4)-(5), summed into ``out``.
 
@@ -501,7 +501,7 @@ def _nodal_loads_kernel(x, F, ring, out):
     return -1
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _step_kernel(x01, F, ring, mode_poly, disc, q, qd):
     """One exact FOH step of every ring beam under point forces (see :meth:`Guideway.step`).
 

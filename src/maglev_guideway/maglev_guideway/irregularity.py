@@ -327,7 +327,7 @@ class RailGeometry:
         return self._range[1], self._range[2]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _interpolate(x, L, n, b0, vals, slopes):
     """g, g' at x (m,) from beams b0...'s samples back to back (n + 1 per beam): cubic Hermite on
     each sample interval; zero for x < 0 (the plane approach).

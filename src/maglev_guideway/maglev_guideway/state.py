@@ -116,7 +116,7 @@ def _kernel_array(a: np.ndarray, dtype) -> np.ndarray:
     return np.array(a, dtype=dtype)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _rail_kernel(x, ring):
     """w, ∂w/∂x, ∂w/∂t at positions ``x`` (m,) from the ring's nodal values (eq. 2-3).
 

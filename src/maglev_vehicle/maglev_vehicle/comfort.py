@@ -27,7 +27,7 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _cascade(sos: np.ndarray, x: np.ndarray, y: np.ndarray) -> None:
     """Write into y (K, n) the sections of ``sos`` (n_sections, 6) applied in turn along axis 0
     of x (K, n), from rest; direct form II transposed, in scipy.signal.sosfilt's order.

@@ -101,13 +101,13 @@ def plain(struct) -> tuple:
     return tuple(plain(v) if isinstance(v, tuple) else v for v in struct)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _mechanics(m):
     """:class:`MechanicsCSR` from itself or from its plain nested tuple."""
     return MechanicsCSR(CSRMatrix(*m[0]), CSRMatrix(*m[1]), CSRMatrix(*m[2]), m[3], m[4])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _coil(j, H, u, u_current, i_max, pm, eddy, want_i, phid, cur):
     """The coil of half magnet j driven to the static MMF ``H`` [A]: flux rate ``phid[j]`` and
     (if ``want_i``) current ``cur[j]``, with the chopper's voltage and current limits.
@@ -131,7 +131,7 @@ def _coil(j, H, u, u_current, i_max, pm, eddy, want_i, phid, cur):
             cur[j] = H / pm[ROW_TURNS, j]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def magnets(phi, s, u, i_max, mag, u_current, F, phid, cur):
     """Force ``F``, flux rate ``phid`` and (if ``u_current`` has n entries) current ``cur``.
 
@@ -163,7 +163,7 @@ def magnets(phi, s, u, i_max, mag, u_current, F, phid, cur):
         _coil(j, H, u, u_current, i_max, pm, mag.eddy, want_i, phid, cur)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def magnets_fine(phi, s, u, i_max, mag, fine, u_current, F, phid, cur, diag):
     """The fine model (:mod:`maglev_vehicle.magnet_fine`): pole forces ``F`` (n_poles,) from
     the pole gaps ``s`` (n_poles,), and per half magnet ``phid``, ``cur`` as :func:`magnets`.
@@ -194,7 +194,7 @@ def magnets_fine(phi, s, u, i_max, mag, fine, u_current, F, phid, cur, diag):
                 F[k] = np.nan
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rhs(y2, phi, u, w_fap, wdot_fap, acc_ext, u_current, i_max, mech, mag, fine, diag, out):
     """Vehicle + magnet right-hand side for y2 = [q; q'] (2 n,); writes ``out`` (RhsOutputs).
 
@@ -239,7 +239,7 @@ def rhs(y2, phi, u, w_fap, wdot_fap, acc_ext, u_current, i_max, mech, mag, fine,
         qdd[i] = a
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rk4(y, u, w0, wdot, dt, substeps, acc_ext, i_max, mech, mag, fine, diag):  # noqa: C901 - one compiled loop nest: a call per iteration costs time (measured)
     """``substeps`` RK4 steps of the stacked state y = [q, q', Phi], written in place (and
     returned).
@@ -296,7 +296,7 @@ def rk4(y, u, w0, wdot, dt, substeps, acc_ext, i_max, mech, mag, fine, diag):  #
     return y
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _points(C, y2, qdd, s_des, w, wdot, z, zd, zdd, gap, gap_rate):
     """Kinematics of the points with rows ``C`` (CSR, z = s_des + C q) and their air gaps to
     the rail ``w`` moving at ``wdot``; ``zdd`` empty: accelerations not wanted.
@@ -320,7 +320,7 @@ def _points(C, y2, qdd, s_des, w, wdot, z, zd, zdd, gap, gap_rate):
         gap_rate[j] = b - wdot[j]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _sum(a):
     t = 0.0
     for x in a.flat:
@@ -328,7 +328,7 @@ def _sum(a):
     return t
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def output(
     y2, phi, u, w, w_x, w_t, v, acc_ext, i_max, mech, mag, fine, diag, c_hm, c_gmu, rhs_out, out
 ):

@@ -112,7 +112,7 @@ def no_fine_constants() -> FineConstants:
     return FineConstants(np.zeros((len(FINE_ROWS), 0)), np.zeros(0, np.int64), np.zeros(0))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def iron_h(b, b_max, c_a, c_b, mu_i1, n1):
     """Iron field strength h(B) [A/m] and dh/dB [A/(m T)] of the FluxTubes B-H law."""
     x = abs(b) / b_max
@@ -124,7 +124,7 @@ def iron_h(b, b_max, c_a, c_b, mu_i1, n1):
     return b / (MU0 * mur), (mur - x * dg) / (MU0 * mur * mur)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _solve_small(J, r, dx, n):  # noqa: C901 - compiled loops: a helper call per row costs time
     """Newton step dx = −J⁻¹ r for the leading n×n block, Gaussian elimination with partial
     pivoting (J and r are overwritten).
@@ -152,7 +152,7 @@ def _solve_small(J, r, dx, n):  # noqa: C901 - compiled loops: a helper call per
         dx[i] = -a / J[i, i]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _network(x, m, phi_c, P, sg, pl, a_fe, ell, n_p, sat, bh, V, r, J, want_j):  # noqa: C901 - one compiled pass over the poles
     """Residuals r (m + 2) of the pole network at x = [Φ_0..Φ_{m−1}, V_y, i_m], the face
     potentials V (m) and, if ``want_j``, the Jacobian J; returns max |r| [Wb].
@@ -202,7 +202,7 @@ def _network(x, m, phi_c, P, sg, pl, a_fe, ell, n_p, sat, bh, V, r, J, want_j): 
     return max(worst, abs(ysum), abs(lsum))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _half_magnet(phi_c, P, m, pm, j, sg, sat, bh, x, xp, dx, V, r, J):
     """Newton solve of one half magnet's network with gap permeances ``P`` (m,) [H]; ``x`` holds
     the solution and ``V`` the face potentials on return.  Returns the iterations, −1 if not
@@ -244,7 +244,7 @@ def _half_magnet(phi_c, P, m, pm, j, sg, sat, bh, x, xp, dx, V, r, J):
     return -1
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def pole_network(phi, s, fine, s_lo, s_hi, sat, bh, F, flux, V, i_m, iters):
     """Solve every half magnet's pole network; write the pole forces ``F`` [N], pole fluxes
     ``flux`` [Wb] and face potentials ``V`` [A] (n_poles,), the magnetising currents ``i_m`` [A]
