@@ -16,6 +16,13 @@ collector's permanent generation, and the process's objects to the operating sys
 exit: its files and sessions are closed by then (a main closes them on every path, not in a
 finaliser).  Reference counting frees everything that is not in a cycle, as before, and cycles
 made while a main runs are collected as before.
+
+While a main runs, a young-generation collection comes every :data:`YOUNG_THRESHOLD` net
+allocations instead of CPython's 700.  Starting a run allocates ~10^5 objects that all stay
+(the subcommand's imports, the models, numba's typing context and cached kernels), which with
+the default triggered ~270 young, ~25 middle and 2 full collections per short direct run
+(~0.1 s of its ~1 s, measured); a step allocates almost nothing that outlives it, so the
+threshold changes nothing while the run steps.
 """
 
 from __future__ import annotations
@@ -27,6 +34,9 @@ from typing import Callable, ParamSpec, TypeVar
 
 P = ParamSpec("P")
 R = TypeVar("R")
+
+#: net allocations between two young-generation collections while a main runs (CPython: 700)
+YOUNG_THRESHOLD = 20_000
 
 
 @cache  # once per process, however many mains run in it (the tests, a sweep's worker)
@@ -45,7 +55,9 @@ def process_main(main: Callable[P, R]) -> Callable[P, R]:
     at the process's end are skipped (``gc.freeze`` in an atexit handler; every atexit
     handler still runs, as do the ``__del__`` methods of objects that reference counting
     frees; a process forked by ``maglev run`` ends with ``os._exit`` after its main and runs
-    none of them).  Nothing is frozen at later calls: what a run leaves behind, cycles included, is
+    none of them).  While the main runs, young collections wait for :data:`YOUNG_THRESHOLD`
+    net allocations (the earlier threshold is back when it returns).  Nothing is frozen at
+    later calls: what a run leaves behind, cycles included, is
     collected as before, so a process that calls mains repeatedly (the tests, a sweep's warm
     worker) holds no run's garbage through the next.
     """
@@ -53,6 +65,11 @@ def process_main(main: Callable[P, R]) -> Callable[P, R]:
     @wraps(main)
     def wrapped(*args: P.args, **kwargs: P.kwargs) -> R:
         _settle()
-        return main(*args, **kwargs)
+        before = gc.get_threshold()
+        gc.set_threshold(YOUNG_THRESHOLD, *before[1:])
+        try:
+            return main(*args, **kwargs)
+        finally:
+            gc.set_threshold(*before)
 
     return wrapped

@@ -98,3 +98,32 @@ def test_imports_are_frozen_once_and_every_run_s_garbage_is_collected():
     assert out.index("collected run 2") > i  # ... run 2's (a failed run) in the next
     assert "frozen grew only at the first call: True" in out
     assert "the object frozen at the first call is alive: True" in out
+
+
+THRESHOLD = """
+    from maglev_runtime.heap import YOUNG_THRESHOLD
+
+    @process_main
+    def main(fail):
+        print("inside", gc.get_threshold()[0] == YOUNG_THRESHOLD)
+        # cycles made while a main runs are still collected by the collector itself
+        for i in range(3 * YOUNG_THRESHOLD):
+            Cycle(f"c{i}")
+        if fail:
+            raise ValueError("failed")
+
+    default = gc.get_threshold()
+    main(False)
+    try:
+        main(True)
+    except ValueError:
+        pass
+    print("restored", gc.get_threshold() == default)
+"""
+
+
+def test_a_main_runs_with_rarer_young_collections_that_still_collect_its_cycles():
+    out = _child(THRESHOLD)
+    assert out.count("inside True") == 2 and "restored True" in out
+    # the run's cycles went in the collections during the runs (not only at a final one)
+    assert sum(line.startswith("collected c") for line in out) > 3 * 20_000
