@@ -388,6 +388,10 @@ class MPCGroup:
         self._scratch = Sample.empty(n, self.N, self.nc)
         self._scratch_t = tuple(self._scratch)
         self._x_filt, self._x_pred = np.empty((n, NA)), np.empty((n, NA))
+        #: qp_mode 'auto' with active-set tries: the QP part of a sample is one compiled call
+        self._one_call = self.params.qp_mode == "auto" and self.params.active_set_tries > 0
+        # the kernels this group calls from here (~10 ms each to load): step_post after OSQP;
+        # step_pre and the block solver only where a sample is not one call
         sample.compile_now(
             n,
             self.N,
@@ -398,11 +402,11 @@ class MPCGroup:
             self._maps_t,
             self._delay_t,
             ob.x_pred,
+            pre=not self._one_call,
         )
-        active_set.compile_now()
-        #: qp_mode 'auto' with active-set tries: the QP part of a sample is one compiled call
-        self._one_call = self.params.qp_mode == "auto" and self.params.active_set_tries > 0
-        if self._one_call:
+        if not self._one_call:
+            active_set.compile_now()
+        else:
             pre = (self._gains_t, self._op_t, self._maps_t, self._delay_t)
             active_set.compile_sample_now(
                 n, self.N, self.nc, pre, self._qps_t, self._pred_t, ob.x_pred

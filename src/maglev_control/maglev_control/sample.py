@@ -295,11 +295,17 @@ def compile_now(
     maps: tuple,
     delay: tuple,
     x_pred: np.ndarray,
+    pre: bool = True,
 ) -> None:
-    """Load (or compile) :func:`step_pre` and :func:`step_post` for a group's plain tuples.
+    """Load (or compile) :func:`step_pre` (unless ``pre`` is false: a group whose samples are
+    one compiled call never calls it on its own) and :func:`step_post` for a group's plain
+    tuples.
 
     Outputs go to scratch arrays; nothing of the group changes.
     """
+    step_post(np.zeros(n), np.zeros(n), op, pred, x_pred, delay, np.empty((n, 4)), np.empty(n))
+    if not pre:
+        return
     s0 = np.array(op[0], float)
     step_pre(
         s0,
@@ -313,4 +319,3 @@ def compile_now(
         np.empty((n, 4)),
         tuple(Sample.empty(n, N, nc)),
     )
-    step_post(np.zeros(n), np.zeros(n), op, pred, x_pred, delay, np.empty((n, 4)), np.empty(n))

@@ -120,9 +120,9 @@ class VehicleSubsystem:
         self._loads = self._section_load_vectors(section_loads)
         self._rail_k = None  # (w, wdot) at the force points at t_k, from the last output()
         self._init_force_points()
-        # load (or compile) the kernels now rather than in the first step (no state changes)
+        # load (or compile) the step's kernels now rather than in the first step (no state
+        # changes); the right-hand side alone (derivatives(), ~10 ms to load) at its first use
         zero = np.zeros(len(self.force_x_m))
-        self._rhs(0.0, self.q, self.qd, self.phi, self.u_prev, zero, zero, self.u_prev)
         rail = np.zeros(2 * mech.n_hm + (len(zero) if self.fine else 0))
         self._outputs_at(0.0, rail, rail, rail)
         self._rk4(np.concatenate((self.q, self.qd, self.phi)), self.u_prev, zero, zero, 0.0, 0.0)
