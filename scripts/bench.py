@@ -1567,10 +1567,17 @@ def _limits(r: dict) -> list[str]:
     if su:
         fork, exe = su.get("processes, forked (default)"), su.get("processes, exec'd")
         direct_su = su.get("direct")
-        best = min(c["median_wall_s"] for c in su.values())
+        under = [m for m, c in su.items() if c["median_wall_s"] < 1.0]
+        verdict = (
+            "not met"
+            if not under
+            else "met"
+            if len(under) == len(su)
+            else f"met only by {', '.join(under)} (a whole run under 1 s)"
+        )
         L.append(
             "- **Start-up: a short run should start in well under a second: "
-            f"{'met' if best < 1.0 else 'not met'}** "
+            f"{verdict}** "
             + (
                 f"(a whole 0.1 s `--mode direct` run {direct_su['median_wall_s']:.2f} s"
                 if direct_su
