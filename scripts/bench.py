@@ -1567,13 +1567,17 @@ def _limits(r: dict) -> list[str]:
     if su:
         fork, exe = su.get("processes, forked (default)"), su.get("processes, exec'd")
         direct_su = su.get("direct")
+        # "well under a second": half a second for a whole short run, start to exit
+        well = [m for m, c in su.items() if c["median_wall_s"] < 0.5]
         under = [m for m, c in su.items() if c["median_wall_s"] < 1.0]
         verdict = (
-            "not met"
-            if not under
-            else "met"
-            if len(under) == len(su)
-            else f"met only by {', '.join(under)} (a whole run under 1 s)"
+            "met"
+            if len(well) == len(su)
+            else f"not met (under 1 s: {', '.join(under)}; none under 0.5 s)"
+            if under and not well
+            else "not met"
+            if not well
+            else f"not met (under 0.5 s: {', '.join(well)})"
         )
         L.append(
             "- **Start-up: a short run should start in well under a second: "

@@ -147,10 +147,11 @@ def test_every_compiled_kernel_is_cached_and_uses_numpy_division_semantics():
     """Every numba kernel is compiled with ``cache=True`` (loaded, not compiled, at start-up)
     and ``error_model="numpy"``: a division by zero gives inf/nan, which the run policy reports
     as divergence, instead of a ZeroDivisionError, and numba leaves out the zero check before
-    every division (measured: the vehicle's RK4 step 25 -> 18 us, the same bits).
+    every division (measured: the vehicle's RK4 step 25 -> 18 us, the same bits).  (Integer
+    division by zero gives 0 then: no kernel divides by a variable integer.)
     """
     found, wrong = 0, []
-    for path in sorted(SRC.glob("*/*/*.py")):
+    for path in sorted(SRC.glob("*/*/**/*.py")):
         if "test" in path.parts:
             continue
         for name, d in _njit_decorators(path):

@@ -122,6 +122,7 @@ def run_single_nodes(
             [n.ls for n in nodes] + [clock],
             idle_wait_s=clock.idle_wait_s if realtime else 0.0,
             interrupted=interrupted,
+            settle_heap=realtime,
         ).spin()
     finally:
         result = clock.finish()

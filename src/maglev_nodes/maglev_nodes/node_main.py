@@ -425,6 +425,7 @@ def run_node(
             [n.ls for n in nodes],
             interrupted=lambda: signals[0] if signals else None,
             after_round=acks,
+            settle_heap=True,  # the node waits for the run's discovery first
         ).spin()
         rc = report_exit(nodes)
     finally:

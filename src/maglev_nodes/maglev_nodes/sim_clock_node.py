@@ -366,6 +366,7 @@ def _spin(bus: Bus, node: SimClockNode, signals: list[str], hosted: list) -> dic
             [h.ls for h in hosted] + [node],
             idle_wait_s=node.idle_wait_s,
             interrupted=lambda: signals[0] if signals else None,
+            settle_heap=True,  # the clock waits for the nodes' discovery first
         ).spin()
     finally:
         out = node.finish()

@@ -14,6 +14,7 @@ import time
 from typing import Callable, Iterable, Protocol
 
 from maglev_runtime.bus.base import Bus
+from maglev_runtime.heap import collect_young
 
 
 class ExecutableNode(Protocol):
@@ -46,6 +47,9 @@ class Executor:
     interrupted : returns a signal name once the process must stop (SIGINT/SIGTERM), else None
     after_round : called after every round, once each node has worked (e.g. a process's
         acknowledgements sent together: :class:`~maglev_runtime.lockstep.AckBatch`)
+    settle_heap : collect what start-up left in the young generations before the first round
+        (:func:`maglev_runtime.heap.collect_young`): for a process that waits for discovery
+        anyway, or a real-time run
     """
 
     def __init__(
@@ -55,8 +59,10 @@ class Executor:
         idle_wait_s: float = 0.05,
         interrupted: Callable[[], str | None] | None = None,
         after_round: Iterable[Callable[[], None]] = (),
+        settle_heap: bool = False,
     ) -> None:
         self.bus = bus
+        self.settle_heap = bool(settle_heap)
         self.nodes: list[ExecutableNode] = list(nodes)
         self.idle_wait_s = float(idle_wait_s)
         self.interrupted = interrupted
@@ -100,5 +106,7 @@ class Executor:
 
     def spin(self) -> None:
         """Run until every node is done."""
+        if self.settle_heap:
+            collect_young()
         while self.spin_once():
             pass

@@ -126,4 +126,38 @@ def test_a_main_runs_with_rarer_young_collections_that_still_collect_its_cycles(
     out = _child(THRESHOLD)
     assert out.count("inside True") == 2 and "restored True" in out
     # the run's cycles went in the collections during the runs (not only at a final one)
-    assert sum(line.startswith("collected c") for line in out) > 3 * 20_000
+    from maglev_runtime.heap import YOUNG_THRESHOLD
+
+    assert sum(line.startswith("collected c") for line in out) > 3 * YOUNG_THRESHOLD
+
+
+def test_an_executor_that_settles_the_heap_collects_the_young_generations_first():
+    """``Executor(settle_heap=True)``: start-up's leftovers in the young generations are
+    collected before the first round (a cycle made just before is gone), not mid-run.
+    """
+    import gc
+    import weakref
+
+    from maglev_runtime.bus.inproc import InprocBus
+    from maglev_runtime.executor import Executor
+
+    class Node:
+        pass
+
+    def cycle():
+        n = Node()
+        n.me = n
+        return weakref.ref(n)
+
+    enabled = gc.isenabled()
+    gc.disable()  # no automatic collection may interfere
+    try:
+        kept = cycle()
+        Executor(InprocBus(), []).spin()
+        assert kept() is not None
+        gone = cycle()
+        Executor(InprocBus(), [], settle_heap=True).spin()
+        assert gone() is None and kept() is None
+    finally:
+        if enabled:
+            gc.enable()

@@ -155,7 +155,8 @@ def _solve_small(J, r, dx, n):  # noqa: C901 - compiled loops: a helper call per
 @njit(cache=True, error_model="numpy")
 def _network(x, m, phi_c, P, sg, pl, a_fe, ell, n_p, sat, bh, V, r, J, want_j):  # noqa: C901 - one compiled pass over the poles
     """Residuals r (m + 2) of the pole network at x = [Φ_0..Φ_{m−1}, V_y, i_m], the face
-    potentials V (m) and, if ``want_j``, the Jacobian J; returns max |r| [Wb].
+    potentials V (m) and, if ``want_j``, the Jacobian J; returns max |r| [Wb] (inf when a
+    residual is not finite: ``max`` would drop a NaN).
     """
     e = np.empty(m)
     for k in range(m):
@@ -199,7 +200,8 @@ def _network(x, m, phi_c, P, sg, pl, a_fe, ell, n_p, sat, bh, V, r, J, want_j): 
             J[m, c] = 1.0
             J[m + 1, c] = sg[c]
         J[m, m] = J[m, m + 1] = J[m + 1, m] = J[m + 1, m + 1] = 0.0
-    return max(worst, abs(ysum), abs(lsum))
+    worst = max(worst, abs(ysum), abs(lsum))
+    return worst if np.isfinite(worst + ysum + lsum) and np.isfinite(np.sum(r[:m])) else np.inf
 
 
 @njit(cache=True, error_model="numpy")
@@ -227,6 +229,10 @@ def _half_magnet(phi_c, P, m, pm, j, sg, sat, bh, x, xp, dx, V, r, J):
     t = 1.0
     for it in range(NEWTON_MAX_ITER + 1):
         nr = _network(x, m, phi_c, P, sg, pl, a_fe, ell, n_p, sat, bh, V, r, J, True)
+        if not np.isfinite(np.sum(x[:n])):
+            # a singular Newton step (kernels divide without a zero check) or a non-finite
+            # input: not converged, whatever the residual's max() made of the NaNs
+            return -1
         if nr <= tol:
             return it
         if it > 0 and nr >= best and t > 1e-3:  # backtrack along the last Newton step

@@ -288,3 +288,46 @@ def test_small_signal_dynamics_on_a_level_magnet_are_the_coarse_linearisation():
             d_p = (fn(phi + dphi, 0.010) - fn(phi - dphi, 0.010)) / (2 * dphi)
             np.testing.assert_allclose(d_s, lin[key_s], rtol=1e-6)
             np.testing.assert_allclose(d_p, lin[key_phi], rtol=1e-6)
+
+
+def test_a_non_finite_flux_is_reported_as_not_converged():
+    """A NaN flux in one half magnet: its pole network does not converge (counted in
+    ``newton``, its forces NaN, which the run policy reports as divergence), however ``max``
+    treats the NaN residuals (a kernel's division by zero gives NaN too); the others solve as
+    before.
+    """
+    mech = VehicleMechanics.from_params()
+    f = FineMagnetModel(MagnetParams.from_yaml(), mech.half_magnet_kind)
+
+    class Flat:
+        def rail_at(self, x):
+            z = np.zeros(len(x))
+            return z, z.copy(), z.copy()
+
+    v = VehicleSubsystem(mech, f, 100.0, 5e-4, current_max_a=70.0)
+    good = v.output(0, Flat())
+    assert v.newton[0] == 0 and good.finite
+    phi = v.phi.copy()
+    phi[5] = np.nan
+    v.set_state(0, v.q, v.qd, phi, v.u_prev)
+    bad = v.output(0, Flat())
+    assert v.newton[0] == 1 and bad.finite is None
+    assert not np.isfinite(bad.force_n[5]) and np.isfinite(np.delete(bad.force_n, 5)).all()
+    np.testing.assert_array_equal(np.delete(bad.force_n, 5), np.delete(good.force_n, 5))
+
+
+def test_the_network_residual_of_a_non_finite_state_is_infinite():
+    """The Newton loop's convergence test sees NaN residuals as infinite (``max`` would keep
+    0.0 over a NaN): a singular step, now NaN rather than an exception, is never converged.
+    """
+    from maglev_vehicle.magnet_fine import _network
+
+    m = 6
+    args = dict(
+        m=m, phi_c=0.02, P=np.full(m, 1e-6), sg=np.array([1.0, -1, 1, -1, 1, -1]), pl=1e-8,
+        a_fe=0.02, ell=0.2, n_p=270.0, sat=True, bh=np.array([1.8, 2.0, 1.0, 5000.0, 10.0]),
+    )  # fmt: skip
+    bufs = dict(V=np.empty(m), r=np.empty(m + 2), J=np.empty((m + 2, m + 2)), want_j=True)
+    fine = _network(np.full(m + 2, 1e-3), *args.values(), *bufs.values())
+    assert np.isfinite(fine)
+    assert _network(np.full(m + 2, np.nan), *args.values(), *bufs.values()) == np.inf
