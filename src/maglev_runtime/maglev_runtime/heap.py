@@ -24,7 +24,7 @@ the default triggered ~270 young, ~25 middle and 2 full collections per short di
 (~0.1 s of its ~1 s, measured); a step allocates almost nothing that outlives it, so the
 threshold changes nothing while the run steps, except that the young generations hold
 start-up's survivors (up to ~2·10^5 objects) until a collection moves them on: the first one of
-a long run would take ~40 ms mid-run.  :func:`collect_young` does it before the run steps, where
+a long run would take 20-40 ms mid-run.  :func:`collect_young` does it before the run steps, where
 a process waits anyway (each process of a processes run, during discovery; a real-time run).
 """
 
@@ -80,7 +80,7 @@ def process_main(main: Callable[P, R]) -> Callable[P, R]:
 
 def collect_young() -> None:
     """Collect the young and middle generations now (start-up's survivors move on to the oldest,
-    which a run does not collect again): ~40 ms for ~2·10^5 objects here, before stepping rather
-    than once in the middle of a long run.
+    which only a full collection visits): 19 ms after a direct run's roles are built here, up to
+    ~40 ms on a loaded machine, before stepping rather than once in the middle of a long run.
     """
     gc.collect(1)
