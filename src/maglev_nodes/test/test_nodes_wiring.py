@@ -104,3 +104,50 @@ def test_a_rail_of_another_span_is_refused_not_misread(models):
     assert decode_rail(data(layout.span_m), 0, layout).span_m == layout.span_m
     with pytest.raises(ValueError, match="do not match this node's guideway"):
         decode_rail(data(25.0), 0, layout)
+
+
+def test_a_process_s_acknowledgements_go_where_its_options_say(models):
+    """``wire_acknowledgements``: a lone node acknowledges on its own; a container's nodes
+    together (one batch flushed after every round); with a record feed in the feed (the feed
+    carries every topic they publish); a relay also carries the relayed nodes' topics and
+    acknowledgements (tapped from its inputs); a relayed node sends none itself.
+    """
+    from argparse import Namespace
+
+    from maglev_nodes.node_main import feed_publisher, wire_acknowledgements
+    from maglev_runtime.lockstep import AckBatch, RelayedAcks
+    from maglev_runtime.recording.feed import FeedAcks
+
+    def opts(relay=(), relayed_by=None):
+        return Namespace(relay=list(relay), relayed_by=relayed_by)
+
+    lone = GuidewayNode(InprocBus(), models)
+    assert wire_acknowledgements([lone], opts(), models, None) == []
+    assert lone.ls._acks is None and lone.feed is None
+
+    nodes = _nodes(InprocBus(), models)
+    after = wire_acknowledgements(nodes, opts(), models, None)
+    batch = nodes[0].ls._acks
+    assert isinstance(batch, AckBatch) and all(n.ls._acks is batch for n in nodes)
+    assert after == [batch.flush]
+
+    bus = InprocBus()
+    nodes = _nodes(bus, models)
+    assert wire_acknowledgements(nodes, opts(), models, feed_publisher(bus, "container_1")) == []
+    feed = nodes[0].feed
+    assert all(n.feed is feed and isinstance(n.ls._acks, FeedAcks) for n in nodes)
+    assert set(feed.topics) == {t for n in nodes for t in n.publications}
+    assert list(feed.nodes) == [n.ls.name for n in nodes]
+
+    ctl = [T.controller_node_name(g) for g in range(len(models.groups))]
+    bus = InprocBus()
+    veh = VehicleNode(bus, models)
+    wire_acknowledgements([veh], opts(relay=ctl), models, feed_publisher(bus, T.VEHICLE_NODE))
+    voltages = [T.t_voltage(g) for g in range(len(models.groups))]
+    assert set(veh.feed.topics) == set(veh.publications) | set(voltages)
+    assert list(veh.feed.nodes) == [T.VEHICLE_NODE] + ctl
+    assert set(voltages) <= set(veh.ls._taps)
+
+    c0 = ControllerNode(InprocBus(), models, 0)
+    assert wire_acknowledgements([c0], opts(relayed_by=T.VEHICLE_NODE), models, None) == []
+    assert isinstance(c0.ls._acks, RelayedAcks) and c0.feed is None
