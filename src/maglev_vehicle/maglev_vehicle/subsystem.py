@@ -204,10 +204,9 @@ class VehicleSubsystem:
         """``kernels.output`` at time t [s] for the rail (w, w_x, w_t) at the FAPs, GMUs (and
         poles): ([q; q̇] (2 n,), all finite?, RhsOutputs tuple, PointOutputs).
         """
-        n_hm, n, n_f = self.mech.n_hm, self.mech.n_dof, len(self.force_x_m)
+        n_hm = self.mech.n_hm
         y2 = np.concatenate((self.q, self.qd))  # fresh: q, qd of the outputs are views of it
-        rhs_out = (np.empty(n), np.empty(n_hm), np.empty(n_f), np.empty(n_f), np.empty(n_f),
-                   np.empty(n_hm))  # fmt: skip
+        rhs_out = self._rhs_buffers(current=True)
         e = np.empty
         po = (e(len(w)), e(n_hm), e(n_hm), e(n_hm), e(n_hm), e(n_hm), e(n_hm), e(n_hm), e(n_hm),
               e(n_hm))  # fmt: skip
@@ -218,27 +217,28 @@ class VehicleSubsystem:
         )  # fmt: skip
         return y2, finite, rhs_out, kernels.PointOutputs(*po)
 
+    def _rhs_buffers(self, current: bool) -> tuple:
+        """Fresh arrays for the kernels' :class:`kernels.RhsOutputs` (plain tuple): q̈ (n_dof,),
+        Φ̇ (n_hm,), F, s, ṡ at the force points (n_f,), the coil currents (n_hm,; empty unless
+        ``current``).
+        """
+        n_hm, n, n_f = self.mech.n_hm, self.mech.n_dof, len(self.force_x_m)
+        e = np.empty
+        return e(n), e(n_hm), e(n_f), e(n_f), e(n_f), e(n_hm if current else 0)
+
     def _rhs(self, t, q, qd, phi, u, w_fap, wdot_fap, u_current=None):
         """(q̈, Φ̇, F, s, ṡ, i) through ``kernels.rhs``; ``i`` is the coil current for
         ``u_current`` (None: not computed).
         """
-        n_hm, n, n_f = self.mech.n_hm, self.mech.n_dof, len(self.force_x_m)
-        out = (
-            np.empty(n),
-            np.empty(n_hm),
-            np.empty(n_f),
-            np.empty(n_f),
-            np.empty(n_f),
-            np.empty(n_hm) if u_current is not None else np.empty(0),
-        )
+        out = self._rhs_buffers(current=u_current is not None)
         i_max, mech, mag, fine = self._kernel_model
-        u_cur = np.empty(0) if u_current is None else np.ascontiguousarray(u_current, float)
+        u_cur = np.empty(0) if u_current is None else _f64(u_current)
         kernels.rhs(  # reads its inputs only: no copies of arrays that are C float64 already
             np.concatenate((q, qd)),
-            np.ascontiguousarray(phi, float),
-            np.ascontiguousarray(u, float),
-            np.ascontiguousarray(w_fap, float),
-            np.ascontiguousarray(wdot_fap, float),
+            _f64(phi),
+            _f64(u),
+            _f64(w_fap),
+            _f64(wdot_fap),
             self._acc_ext(t),
             u_cur,
             i_max,

@@ -23,6 +23,14 @@ OFF = dict(saturation=False, fringing=False, leakage=False, eddy_currents=False)
 FLAGS = [{}, OFF, dict(saturation=False), dict(leakage=False), dict(eddy_currents=False)]
 
 
+class FlatRail:
+    """A plane rail at rest: w = w_x = w_t = 0 at every x."""
+
+    def rail_at(self, x):
+        z = np.zeros(len(x))
+        return z, z.copy(), z.copy()
+
+
 def models(kinds=("standard",), **flags):
     p = MagnetParams.from_yaml(**flags)
     return MagnetModel(p, list(kinds)), FineMagnetModel(p, list(kinds))
@@ -244,19 +252,14 @@ def test_vehicle_with_forces_at_the_poles_rests_at_its_equilibrium():
     p = MagnetParams.from_yaml()
     f = FineMagnetModel(p, mech.half_magnet_kind)
 
-    class Flat:
-        def rail_at(self, x):
-            z = np.zeros(len(x))
-            return z, z, z
-
     v = VehicleSubsystem(mech, f, 100.0, 5e-4, current_max_a=70.0)
-    vo = v.output(0, Flat())
+    vo = v.output(0, FlatRail())
     assert vo.x_force_m.shape == (288,) and vo.force_point_n.shape == (288,)
     np.testing.assert_allclose(vo.force_n, mech.F0, rtol=1e-12)
     np.testing.assert_allclose(vo.force_point_n, mech.F0[f.pole_owner] / 6, rtol=1e-12)
     assert np.abs(vo.qdd).max() < 1e-9
     v.advance(0, v.u_eq)
-    vo = v.output(1, Flat())
+    vo = v.output(1, FlatRail())
     assert np.abs(vo.gap_gmu_m - 0.010).max() < 1e-12
     # the pole x: 6 per half magnet, one pitch apart, centred on the FAP
     x = vo.x_force_m.reshape(48, 6)
@@ -299,18 +302,13 @@ def test_a_non_finite_flux_is_reported_as_not_converged():
     mech = VehicleMechanics.from_params()
     f = FineMagnetModel(MagnetParams.from_yaml(), mech.half_magnet_kind)
 
-    class Flat:
-        def rail_at(self, x):
-            z = np.zeros(len(x))
-            return z, z.copy(), z.copy()
-
     v = VehicleSubsystem(mech, f, 100.0, 5e-4, current_max_a=70.0)
-    good = v.output(0, Flat())
+    good = v.output(0, FlatRail())
     assert v.newton[0] == 0 and good.finite
     phi = v.phi.copy()
     phi[5] = np.nan
     v.set_state(0, v.q, v.qd, phi, v.u_prev)
-    bad = v.output(0, Flat())
+    bad = v.output(0, FlatRail())
     assert v.newton[0] == 1 and bad.finite is None
     assert not np.isfinite(bad.force_n[5]) and np.isfinite(np.delete(bad.force_n, 5)).all()
     np.testing.assert_array_equal(np.delete(bad.force_n, 5), np.delete(good.force_n, 5))

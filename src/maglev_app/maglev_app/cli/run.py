@@ -408,8 +408,7 @@ def run_bus(
     summ["error"] = res.error
     if res.status != "completed":
         summ["stable"] = False
-    if res.status != "completed":  # what each node still waited for when it stopped
-        _add_waiting_for(summ, res.counters)
+        _add_waiting_for(summ, res.counters)  # what each node still waited for when it stopped
     if res.processes:
         summ["exit_codes"] = res.processes
     if res.layout is not None:
